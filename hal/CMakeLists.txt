@@ -1,0 +1,1 @@
+# Hardware abstraction layer: interfaces and backends (added with the bus work).

@@ -1,0 +1,1 @@
+# Host-side plant simulator (added with the plant work).
