@@ -1,0 +1,3 @@
+add_library(dservo_trajectory INTERFACE)
+target_include_directories(dservo_trajectory INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_compile_features(dservo_trajectory INTERFACE cxx_std_17)

@@ -1,0 +1,8 @@
+find_package(Eigen3 REQUIRED NO_MODULE)
+add_library(dservo_test_support INTERFACE)
+target_include_directories(dservo_test_support INTERFACE ${CMAKE_SOURCE_DIR}/tests/support)
+target_link_libraries(dservo_test_support INTERFACE dservo_control dservo_trajectory Eigen3::Eigen)
+
+dservo_add_test(control_tests unit
+  SOURCES schemes_test.cpp
+  LIBS dservo_test_support)
