@@ -1,0 +1,133 @@
+#!/usr/bin/env python3
+"""Writes firmware/protocol/dservo.dbc: every frame of the dservo drive protocol for joints 1..6.
+
+The layouts are those of include/dservo/protocol/*.hpp and README.md. The unit test
+tests/protocol/dbc_test.cpp parses the generated file and decodes frames built by the C++
+encoders, so a change of layout that is not carried here fails the test.
+
+Usage: gen_dbc.py [output]   (default: dservo.dbc next to this script's parent folder)
+"""
+import pathlib
+import sys
+
+JOINTS = range(1, 7)
+CONTROLLER_BASE = 0x40
+
+
+def num(x):
+    """A DBC number: integers without exponent, fractions exactly as Python reprs them."""
+    x = float(x)
+    return str(int(x)) if x.is_integer() else repr(x)
+
+
+def sg(name, start, length, signed=False, factor=1, offset=0, lo=None, hi=None, unit="",
+       rx="Vector__XXX", mux=""):
+    if lo is None:
+        lo = -(1 << (length - 1)) * factor + offset if signed else offset
+        hi = ((1 << (length - 1)) - 1) * factor + offset if signed else ((1 << length) - 1) * factor + offset
+    sign = "-" if signed else "+"
+    mux = f" {mux}" if mux else ""
+    return f' SG_ {name}{mux} : {start}|{length}@1{sign} ({num(factor)},{num(offset)}) [{num(lo)}|{num(hi)}] "{unit}" {rx}'
+
+
+def bo(can_id, name, dlc, tx, signals):
+    return "\n".join([f"BO_ {can_id} {name}: {dlc} {tx}"] + signals) + "\n"
+
+
+def main():
+    out = pathlib.Path(sys.argv[1]) if len(sys.argv) > 1 else \
+        pathlib.Path(__file__).resolve().parent.parent / "dservo.dbc"
+    drives = [f"Drive{j}" for j in JOINTS]
+    ctrls = [f"Controller{j}" for j in JOINTS]
+    msgs = []
+    comments = []
+    values = []
+
+    msgs.append(bo(0x000, "NMT", 2, "Vector__XXX", [
+        sg("NMT_Command", 0, 8, lo=1, hi=130, rx=",".join(drives)),
+        sg("NMT_NodeId", 8, 8, lo=0, hi=127, rx=",".join(drives)),
+    ]))
+    comments.append('CM_ BO_ 0 "NMT module control (CiA 301); NMT_NodeId 0 = all nodes.";')
+    values.append('VAL_ 0 NMT_Command 1 "Start" 2 "Stop" 128 "EnterPreOperational" '
+                  '129 "ResetNode" 130 "ResetCommunication" ;')
+
+    msgs.append(bo(0x080, "SYNC", 1, "Vector__XXX", [
+        sg("SYNC_Counter", 0, 8, lo=1, hi=240, rx=",".join(drives + ctrls)),
+    ]))
+    comments.append('CM_ BO_ 128 "SYNC with counter 1..0x1019 (CiA 301); lockstep cycle number.";')
+
+    for j in JOINTS:
+        d, c = f"Drive{j}", f"Controller{j}"
+        emcy = 0x080 + j
+        msgs.append(bo(emcy, f"EMCY_{d}", 8, d, [
+            sg("EMCY_ErrorCode", 0, 16, rx=c),
+            sg("EMCY_ErrorRegister", 16, 8, rx=c),
+            sg("EMCY_ManufacturerData", 24, 40, rx=c),
+        ]))
+        comments.append(f'CM_ BO_ {emcy} "Emergency of drive {j}: CiA 301/402 error code, error register 0x1001.";')
+
+        tpdo1 = 0x180 + j
+        msgs.append(bo(tpdo1, f"TPDO1_Feedback_{d}", 8, d, [
+            sg("FB_Crc", 0, 8, rx=c),
+            sg("FB_AliveCounter", 8, 4, lo=0, hi=14, rx=c),
+            sg("FB_State", 12, 3, rx=c),
+            sg("FB_WarningOrLimit", 15, 1, rx=c),
+            sg("FB_Position", 16, 32, signed=True, unit="counts", rx=c),
+            sg("FB_Velocity", 48, 16, signed=True, factor=15.625, lo=-511984.375, hi=511984.375,
+               unit="counts/s", rx=c),
+        ]))
+        comments.append(f'CM_ BO_ {tpdo1} "TPDO1 of drive {j}, on every SYNC, E2E protected (CRC-8 SAE J1850 over Data ID 0x{0xD000 | tpdo1:04X} and bytes 1..7).";')
+        values.append(f'VAL_ {tpdo1} FB_State 0 "NotReadyToSwitchOn" 1 "SwitchOnDisabled" '
+                      '2 "ReadyToSwitchOn" 3 "SwitchedOn" 4 "OperationEnabled" 5 "QuickStopActive" '
+                      '6 "FaultReactionActive" 7 "Fault" ;')
+
+        rpdo1 = 0x200 + j
+        msgs.append(bo(rpdo1, f"RPDO1_Command_{d}", 6, c, [
+            sg("CMD_Crc", 0, 8, rx=d),
+            sg("CMD_AliveCounter", 8, 4, lo=0, hi=14, rx=d),
+            sg("CMD_SetpointKind", 12, 4, lo=0, hi=1, rx=d, mux="M"),
+            sg("CMD_Controlword", 16, 16, rx=d),
+            sg("CMD_TargetVoltage", 32, 16, signed=True, factor=0.001, lo=-32.767, hi=32.767,
+               unit="V", rx=d, mux="m0"),
+            sg("CMD_TargetTorque", 32, 16, signed=True, factor=0.1, lo=-3276.7, hi=3276.7,
+               unit="%", rx=d, mux="m1"),
+        ]))
+        comments.append(f'CM_ BO_ {rpdo1} "RPDO1 of drive {j}, every cycle, E2E protected (Data ID 0x{0xD000 | rpdo1:04X}); kind 0 = target voltage 0x2010 (mode -1), 1 = target torque 0x6071 (mode 10, % of rated torque 0x6076).";')
+        values.append(f'VAL_ {rpdo1} CMD_SetpointKind 0 "Voltage" 1 "Torque" ;')
+
+        tpdo2 = 0x280 + j
+        msgs.append(bo(tpdo2, f"TPDO2_Status_{d}", 7, d, [
+            sg("ST_Crc", 0, 8, rx=c),
+            sg("ST_AliveCounter", 8, 4, lo=0, hi=14, rx=c),
+            sg("ST_Statusword", 16, 16, rx=c),
+            sg("ST_ModeDisplay", 32, 8, signed=True, rx=c),
+            sg("ST_ErrorCode", 40, 16, rx=c),
+        ]))
+        comments.append(f'CM_ BO_ {tpdo2} "TPDO2 of drive {j}, on change: statusword 0x6041, mode display 0x6061, error code 0x603F; E2E protected (Data ID 0x{0xD000 | tpdo2:04X}).";')
+
+        for base, name, tx, rx, what in ((0x580, "SDO_Tx", d, c, "server to client"),
+                                         (0x600, "SDO_Rx", c, d, "client to server")):
+            msgs.append(bo(base + j, f"{name}_{d}", 8, tx, [
+                sg("SDO_CommandSpecifier", 0, 8, rx=rx),
+                sg("SDO_Index", 8, 16, rx=rx),
+                sg("SDO_SubIndex", 24, 8, rx=rx),
+                sg("SDO_Data", 32, 32, rx=rx),
+            ]))
+            comments.append(f'CM_ BO_ {base + j} "Expedited SDO of drive {j}, {what}; SDO_Data holds the value or the abort code.";')
+
+        for node, name, tx, rx in ((j, f"Heartbeat_{d}", d, c),
+                                   (CONTROLLER_BASE + j, f"Heartbeat_{c}", c, d)):
+            hb = 0x700 + node
+            msgs.append(bo(hb, name, 1, tx, [sg("HB_State", 0, 7, lo=0, hi=127, rx=rx),
+                                             sg("HB_Toggle", 7, 1, rx=rx)]))
+            values.append(f'VAL_ {hb} HB_State 0 "BootUp" 4 "Stopped" 5 "Operational" 127 "PreOperational" ;')
+
+    text = ['VERSION "dservo-protocol-1"', "", "NS_ :", "\tCM_", "\tVAL_", "", "BS_:", "",
+            "BU_: " + " ".join(ctrls + drives), "", ""]
+    text += msgs
+    text += [""] + comments + [""] + values + [""]
+    out.write_text("\n".join(text))
+
+
+if __name__ == "__main__":
+    main()

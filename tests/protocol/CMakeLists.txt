@@ -1,0 +1,17 @@
+# Unit tests of firmware/protocol (label: unit).
+dservo_add_test(dservo_protocol_tests unit
+  SOURCES
+    e2e_test.cpp
+    cyclic_test.cpp
+    cia402_test.cpp
+    nmt_test.cpp
+    sdo_emcy_test.cpp
+    bus_load_test.cpp
+    dbc_test.cpp
+  LIBS dservo_protocol)
+target_compile_definitions(dservo_protocol_tests PRIVATE
+  DSERVO_PROTOCOL_DBC_PATH="${PROJECT_SOURCE_DIR}/firmware/protocol/dservo.dbc")
+
+# Prints the bus-load table of firmware/protocol/README.md from the library's own functions.
+add_executable(dservo_protocol_bus_load_report bus_load_report.cpp)
+target_link_libraries(dservo_protocol_bus_load_report PRIVATE dservo_protocol dservo_warnings)
