@@ -6,9 +6,11 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <mutex>
 #include <vector>
 
@@ -74,6 +76,15 @@ struct LoopbackBroker::Impl {
   };
   static constexpr std::size_t kMaxClients = 64;
   static constexpr std::size_t kDeliveryBatch = 256;
+  static constexpr std::size_t kReadBatch = 1024;
+  struct Record {
+    std::int64_t kernel_ns = 0;  // when the kernel queued it (CLOCK_REALTIME)
+    std::size_t arrival = 0;
+    std::size_t slot = 0;
+    int tag = 0;
+    std::size_t size = 0;
+    std::uint8_t buf[wire::kMaxRecord + 16];
+  };
 
   explicit Impl(const BrokerConfig& c) : config(c), model(c.model) {}
   ~Impl() {
@@ -91,7 +102,10 @@ struct LoopbackBroker::Impl {
     s.deliveries = deliveries;
     s.receiver_overflow = receiver_overflow;
     s.elapsed_ns = static_cast<std::uint64_t>(elapsed_ns(detail::monotonic_now_ns(), start_ns));
-    s.nodes = nodes;
+    s.nodes = 0;  // frame-carrying nodes only: statistics monitors do not count
+    for (const Client& c : clients) {
+      if (c.fd >= 0 && c.hello && !c.monitor) ++s.nodes;
+    }
     return s;
   }
 
@@ -167,6 +181,10 @@ struct LoopbackBroker::Impl {
   std::atomic<bool> stopping{false};
   std::vector<Client> clients = std::vector<Client>(kMaxClients);
   std::vector<BusDelivery> batch = std::vector<BusDelivery>(kDeliveryBatch);
+  std::vector<Record> records = std::vector<Record>(kReadBatch);
+  std::vector<std::size_t> order = std::vector<std::size_t>(kReadBatch);
+  std::size_t batch_count = 0;
+  std::int64_t read_realtime_ns = 0;
   int next_tag = 1;
   std::uint32_t nodes = 0;
   bool had_node = false;
@@ -229,7 +247,6 @@ int LoopbackBroker::run() {
   Impl& m = *impl_;
   std::vector<pollfd> fds(2 + Impl::kMaxClients);
   std::vector<std::size_t> owner(fds.size());
-  std::uint8_t buf[wire::kMaxRecord + 16];
   while (!m.stopping.load()) {
     std::size_t nfds = 0;
     fds[nfds++] = pollfd{m.listen_fd, POLLIN, 0};
@@ -260,6 +277,11 @@ int LoopbackBroker::run() {
     const int ready = ::ppoll(fds.data(), nfds, wait_ns >= 0 ? &ts : nullptr, nullptr);
     if (ready < 0 && errno != EINTR) break;
     now = detail::monotonic_now_ns();
+    {
+      timespec rt{};
+      clock_gettime(CLOCK_REALTIME, &rt);  // the clock of SO_TIMESTAMPNS, for untimed records
+      m.read_realtime_ns = static_cast<std::int64_t>(rt.tv_sec) * 1000000000 + rt.tv_nsec;
+    }
     if (ready > 0) {
       if ((fds[1].revents & POLLIN) != 0) {
         char drain[16];
@@ -282,7 +304,9 @@ int LoopbackBroker::run() {
             continue;
           }
           const int sndbuf = 1 << 20;
+          const int on = 1;
           (void)setsockopt(cfd, SOL_SOCKET, SO_SNDBUF, &sndbuf, sizeof(sndbuf));
+          (void)setsockopt(cfd, SOL_SOCKET, SO_TIMESTAMPNS, &on, sizeof(on));
           *slot = Impl::Client{};
           slot->fd = cfd;
           slot->tag = m.next_tag++;
@@ -293,14 +317,40 @@ int LoopbackBroker::run() {
           }
         }
       }
+      // Gather what every node has queued, then handle it in the order the kernel queued it
+      // (SO_TIMESTAMPNS): two frames sent one after the other by different nodes keep that
+      // order, as they would on a shared wire.
+      m.batch_count = 0;
       for (std::size_t k = 2; k < nfds; ++k) {
         Impl::Client& c = m.clients[owner[k]];
         if (c.fd != fds[k].fd || fds[k].revents == 0) continue;
-        // Read what is there (bounded, so one chatty node cannot starve the others).
-        for (int burst = 0; burst < 64; ++burst) {
-          const ssize_t n = ::recv(c.fd, buf, sizeof(buf), MSG_DONTWAIT);
+        // Bounded per node, so one chatty node cannot starve the others.
+        for (int burst = 0; burst < 64 && m.batch_count < m.records.size(); ++burst) {
+          Impl::Record& rec = m.records[m.batch_count];
+          iovec iov{rec.buf, sizeof(rec.buf)};
+          alignas(cmsghdr) unsigned char control[CMSG_SPACE(sizeof(timespec))];
+          msghdr msg{};
+          msg.msg_iov = &iov;
+          msg.msg_iovlen = 1;
+          msg.msg_control = control;
+          msg.msg_controllen = sizeof(control);
+          const ssize_t n = ::recvmsg(c.fd, &msg, MSG_DONTWAIT);
           if (n > 0) {
-            m.handle(c, buf, static_cast<std::size_t>(n), now);
+            rec.size = static_cast<std::size_t>(n);
+            rec.slot = owner[k];
+            rec.tag = c.tag;
+            rec.kernel_ns = m.read_realtime_ns;
+            for (cmsghdr* h = CMSG_FIRSTHDR(&msg); h != nullptr; h = CMSG_NXTHDR(&msg, h)) {
+              if (h->cmsg_level == SOL_SOCKET && h->cmsg_type == SCM_TIMESTAMPNS) {
+                timespec stamp{};
+                std::memcpy(&stamp, CMSG_DATA(h), sizeof(stamp));
+                rec.kernel_ns =
+                    static_cast<std::int64_t>(stamp.tv_sec) * 1000000000 + stamp.tv_nsec;
+              }
+            }
+            rec.arrival = m.batch_count;
+            m.order[m.batch_count] = m.batch_count;
+            ++m.batch_count;
             continue;
           }
           if (n == 0 || (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)) {
@@ -308,6 +358,19 @@ int LoopbackBroker::run() {
           }
           break;
         }
+      }
+      std::sort(m.order.begin(), m.order.begin() + static_cast<std::ptrdiff_t>(m.batch_count),
+                [&m](std::size_t x, std::size_t y) {
+                  const Impl::Record& a = m.records[x];
+                  const Impl::Record& b = m.records[y];
+                  return a.kernel_ns != b.kernel_ns ? a.kernel_ns < b.kernel_ns
+                                                    : a.arrival < b.arrival;
+                });
+      for (std::size_t i = 0; i < m.batch_count; ++i) {
+        const Impl::Record& rec = m.records[m.order[i]];
+        Impl::Client& c = m.clients[rec.slot];
+        if (c.fd < 0 || c.tag != rec.tag) continue;  // the node left meanwhile
+        m.handle(c, rec.buf, rec.size, now);
       }
     }
     for (;;) {

@@ -25,7 +25,7 @@ enum class OverrunPolicy : std::uint8_t { skip_missed, reanchor };
 // size (kBuckets buckets of bucket_width_ns; the last bucket holds everything beyond).
 class LatencyStats {
  public:
-  static constexpr std::size_t kBuckets = 64;
+  static constexpr std::size_t kBuckets = 128;
   explicit LatencyStats(std::int64_t bucket_width_ns = 10'000) noexcept;
   void add(std::int64_t latency_ns) noexcept;
   void reset() noexcept;
