@@ -4,5 +4,5 @@ target_include_directories(dservo_test_support INTERFACE ${CMAKE_SOURCE_DIR}/tes
 target_link_libraries(dservo_test_support INTERFACE dservo_control dservo_trajectory Eigen3::Eigen)
 
 dservo_add_test(control_tests unit
-  SOURCES schemes_test.cpp
+  SOURCES schemes_test.cpp feedforward_test.cpp svf_test.cpp fixed_test.cpp design_pi_test.cpp
   LIBS dservo_test_support)

@@ -274,6 +274,8 @@ struct FloatScalars {
   using torque = R;  // N m (motor side)
   using gain = R;
   using volt_acc = R;  // PI integrator state, V
+  using angle_acc = R;   // state variable filter position state, rad
+  using angle_fine = R;  // small angle differences (filter lag), rad
   static constexpr bool kFixed = false;
 };
 
@@ -288,6 +290,10 @@ struct FloatScalars {
 //   gain   QGain   31-bit mantissa with its own exponent
 //   volt_acc Q23.40 in 64 bits: the PI integrator, so that increments K*Ts*e far below the
 //            voltage LSB still accumulate (no dead zone in the integral action)
+//   angle_acc Q23.40 in 64 bits: the state variable filter's position state, and
+//   angle_fine Q5.26 (+-32 rad, LSB 1.5e-8 rad): its lag theta - theta_f. The filter's
+//            acceleration is omega_nf^2 (theta - theta_f): at omega_nf = 200 rad/s one angle
+//            LSB would be 0.08 rad/s^2, 300 acceleration LSBs; one angle_fine LSB is 6e-4.
 struct FixedScalars {
   using real = float;
   using angle = Q<19>;
@@ -298,6 +304,8 @@ struct FixedScalars {
   using torque = Q<20>;
   using gain = QGain;
   using volt_acc = Q64<40>;
+  using angle_acc = Q64<40>;
+  using angle_fine = Q<26>;
   static constexpr bool kFixed = true;
 };
 

@@ -100,7 +100,7 @@ constexpr ServoConfigResult<S> make_servo_config(const Design& d, const ServoOpt
   }
   if (!is_finite(o.v_max_V) || !(o.v_max_V > 0)) return bad(ServoConfigStatus::kBadLimit, "v_max_V");
   if constexpr (S::kFixed) {
-    if (o.v_max_V >= typename S::volt{}.max_value() / 4) {
+    if (o.v_max_V >= S::volt::max_value() / 2) {  // headroom for p + I + bias
       return bad(ServoConfigStatus::kBadLimit, "v_max_V");
     }
   }

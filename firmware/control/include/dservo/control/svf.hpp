@@ -52,7 +52,7 @@ struct SvfConfig {
 
 template <class S>
 struct SvfState {
-  typename S::angle theta_f{};
+  typename S::angle_acc theta_f{};
   typename S::rate theta_dot_f{};
   typename S::angle theta_prev{};  // last input sample
 };
@@ -137,7 +137,7 @@ constexpr SvfConfig<S> make_svf_config(const SvfDesign& d, double period_s) {
 
 template <class S>
 constexpr void svf_reset(SvfState<S>& st, typename S::angle theta_rad) {
-  st.theta_f = theta_rad;
+  st.theta_f = convert<typename S::angle_acc>(theta_rad);
   st.theta_dot_f = typename S::rate{};
   st.theta_prev = theta_rad;
 }
@@ -146,20 +146,23 @@ template <class S>
 constexpr SvfOutput<S> svf_apply(const SvfConfig<S>& c, SvfState<S>& st,
                                  typename S::angle theta_rad) {
   using Ang = typename S::angle;
+  using Wide = typename S::angle_acc;
+  using Fine = typename S::angle_fine;
   using Rate = typename S::rate;
   using Acc = typename S::accel;
-  const Ang dev = st.theta_f - st.theta_prev;  // x1 - u[k-1]
-  const Ang du = theta_rad - st.theta_prev;    // u[k] - u[k-1]
+  // Differences in the fine format: the filter's lag is small, and w^2 amplifies its LSB.
+  const Fine dev = convert<Fine>(st.theta_f - convert<Wide>(st.theta_prev));  // x1 - u[k-1]
+  const Fine du = convert<Fine>(convert<Wide>(theta_rad) - convert<Wide>(st.theta_prev));
   const Rate v = st.theta_dot_f;
-  st.theta_f = st.theta_f + mul<Ang>(c.m11, dev) + mul<Ang>(c.m12, v) + mul<Ang>(c.l1, du);
+  st.theta_f = st.theta_f + mul<Wide>(c.m11, dev) + mul<Wide>(c.m12, v) + mul<Wide>(c.l1, du);
   st.theta_dot_f =
       st.theta_dot_f + mul<Rate>(c.m21, dev) + mul<Rate>(c.m22, v) + mul<Rate>(c.l2, du);
   st.theta_prev = theta_rad;
+  const Fine lag = convert<Fine>(convert<Wide>(theta_rad) - st.theta_f);
   SvfOutput<S> out;
-  out.theta_rad = st.theta_f;
+  out.theta_rad = convert<Ang>(st.theta_f);
   out.theta_dot_rad_s = st.theta_dot_f;
-  out.theta_ddot_rad_s2 =
-      mul<Acc>(c.w2, theta_rad - st.theta_f) - mul<Acc>(c.two_zw, st.theta_dot_f);
+  out.theta_ddot_rad_s2 = mul<Acc>(c.w2, lag) - mul<Acc>(c.two_zw, st.theta_dot_f);
   return out;
 }
 

@@ -1,0 +1,1 @@
+dservo_add_test(trajectory_tests unit SOURCES trajectory_test.cpp LIBS dservo_trajectory)
