@@ -55,12 +55,20 @@ class Quintic {
       o.q = q0_ + dq_;
       return o;
     }
-    const R s = (t_s - t0_) / T_;
-    const R s2 = s * s, s3 = s2 * s, s4 = s3 * s, s5 = s4 * s;
-    o.q = q0_ + dq_ * (R(10) * s3 - R(15) * s4 + R(6) * s5);
-    o.qd = dq_ / T_ * (R(30) * s2 - R(60) * s3 + R(30) * s4);
-    o.qdd = dq_ / (T_ * T_) * (R(60) * s - R(180) * s2 + R(120) * s3);
-    o.qddd = dq_ / (T_ * T_ * T_) * (R(60) - R(360) * s + R(360) * s2);
+    // p(s) = 10 s^3 - 15 s^4 + 6 s^5 is point-symmetric about s = 1/2 (p(1 - s) = 1 - p(s)):
+    // the second half is evaluated from the end, in Horner form, so that a float evaluation
+    // keeps its precision near q1 instead of cancelling large terms.
+    const R u = (t_s - t0_) / T_;
+    const bool back = u > R(0.5);
+    const R s = back ? R(1) - u : u;
+    const R p = s * s * s * (R(10) + s * (R(-15) + s * R(6)));
+    const R dp = s * s * (R(30) + s * (R(-60) + s * R(30)));
+    const R ddp = s * (R(60) + s * (R(-180) + s * R(120)));
+    const R dddp = R(60) + s * (R(-360) + s * R(360));
+    o.q = back ? q0_ + dq_ - dq_ * p : q0_ + dq_ * p;
+    o.qd = dq_ / T_ * dp;
+    o.qdd = (back ? -dq_ : dq_) / (T_ * T_) * ddp;
+    o.qddd = dq_ / (T_ * T_ * T_) * dddp;
     return o;
   }
   constexpr R duration_s() const { return T_; }
