@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <utility>
 
 #include "dservo/protocol/cia402.hpp"
 
@@ -295,5 +296,18 @@ TEST(Cia402, PowerStageOnlyInOperationEnabledAndQuickStop) {
     const State st = static_cast<State>(s);
     EXPECT_EQ(c4::power_stage_enabled(st),
               st == State::kOperationEnabled || st == State::kQuickStopActive);
+  }
+}
+
+TEST(Cia402, TypicalStatuswordsOfTheReadmeTable) {
+  // firmware/protocol/README.md lists these words (voltage present, no flags).
+  const std::pair<State, uint16_t> words[] = {
+      {State::kNotReadyToSwitchOn, 0x0230},  {State::kSwitchOnDisabled, 0x0270},
+      {State::kReadyToSwitchOn, 0x0231},     {State::kSwitchedOn, 0x0233},
+      {State::kOperationEnabled, 0x0237},    {State::kQuickStopActive, 0x0217},
+      {State::kFaultReactionActive, 0x023F}, {State::kFault, 0x0238}};
+  for (auto [s, w] : words) {
+    EXPECT_EQ(c4::make_statusword(s, idle_inputs(0)), w) << int(s);
+    EXPECT_TRUE(matches_standard(s, w));
   }
 }

@@ -11,24 +11,20 @@ constexpr bool is_nan(F v) {
   return v != v;  // no <cmath> in the freestanding subset
 }
 
-// Round half away from zero and clamp to [-limit, limit]. "Saturated" means the rounded value
-// would lie outside the range. Precondition: v is not NaN.
-Scaled<int32_t> round_clamp(double v, double limit) {
-  const int32_t lim = static_cast<int32_t>(limit);
-  if (v >= limit + 0.5) return {lim, ScaleStatus::kSaturated};
-  if (v <= -(limit + 0.5)) return {-lim, ScaleStatus::kSaturated};
-  const double r = v >= 0.0 ? v + 0.5 : v - 0.5;
-  // |r| < limit + 1, so the truncating conversion is in range; the clamp catches the edge.
-  int32_t i = static_cast<int32_t>(r);
-  if (i > lim) i = lim;
-  if (i < -lim) i = -lim;
-  return {i, ScaleStatus::kOk};
-}
-
-Scaled<int16_t> to_i16(double v) {
+// Round half away from zero and clamp to [-32767, 32767]. "Saturated" means the rounded value
+// would lie outside the range. Single precision on purpose: this runs in the 1 kHz loop of a
+// Cortex-M4F, whose FPU has no double; every bound used here (32767.5) is exact in float.
+Scaled<int16_t> to_i16(float v) {
   if (is_nan(v)) return {0, ScaleStatus::kNotANumber};
-  const Scaled<int32_t> r = round_clamp(v, static_cast<double>(kI16Max));
-  return {static_cast<int16_t>(r.raw), r.status};
+  constexpr float kLimit = static_cast<float>(kI16Max);
+  if (v >= kLimit + 0.5f) return {static_cast<int16_t>(kI16Max), ScaleStatus::kSaturated};
+  if (v <= -(kLimit + 0.5f)) return {static_cast<int16_t>(-kI16Max), ScaleStatus::kSaturated};
+  const float r = v >= 0.0f ? v + 0.5f : v - 0.5f;
+  // |r| < 32768, so the truncating conversion is in range; the clamp catches the edge.
+  int32_t i = static_cast<int32_t>(r);
+  if (i > kI16Max) i = kI16Max;
+  if (i < -kI16Max) i = -kI16Max;
+  return {static_cast<int16_t>(i), ScaleStatus::kOk};
 }
 
 bool id_ok(uint8_t node_id, FunctionCode fc, const Frame& f) {
@@ -45,19 +41,18 @@ Frame blank(uint32_t id, uint8_t len) {
 }  // namespace
 
 Scaled<int16_t> velocity_to_raw(float velocity_counts_s) {
-  return to_i16(static_cast<double>(velocity_counts_s) /
-                static_cast<double>(kVelocityLsb_counts_s));
+  return to_i16(velocity_counts_s * (1.0f / kVelocityLsb_counts_s));  // 1/15.625 = 0.064
 }
 
 Scaled<int16_t> voltage_to_raw(float voltage_V) {
-  return to_i16(static_cast<double>(voltage_V) * 1000.0);
+  return to_i16(voltage_V * 1000.0f);
 }
 
 Scaled<int16_t> torque_to_raw(float torque_Nm, float rated_torque_Nm) {
   if (is_nan(rated_torque_Nm) || !(rated_torque_Nm > 0.0f) || rated_torque_Nm > 3.0e38f) {
     return {0, ScaleStatus::kNotANumber};
   }
-  return to_i16(static_cast<double>(torque_Nm) / static_cast<double>(rated_torque_Nm) * 1000.0);
+  return to_i16(torque_Nm / rated_torque_Nm * 1000.0f);
 }
 
 Scaled<int32_t> position_to_raw(double position_counts) {

@@ -42,6 +42,8 @@ struct Scaled {
 Scaled<int16_t> velocity_to_raw(float velocity_counts_s);
 Scaled<int16_t> voltage_to_raw(float voltage_V);
 Scaled<int16_t> torque_to_raw(float torque_Nm, float rated_torque_Nm);  // rated > 0 else NaN
+// Double precision: int32 counts need 32 bits of mantissa. Used by the drive emulation on the
+// host; the firmware only ever reads positions as int32.
 Scaled<int32_t> position_to_raw(double position_counts);
 inline constexpr float velocity_from_raw(int16_t raw) {
   return kVelocityLsb_counts_s * raw;
