@@ -79,7 +79,7 @@ struct LoopbackBroker::Impl {
   static constexpr std::size_t kReadBatch = 1024;
   struct Record {
     std::int64_t kernel_ns = 0;  // when the kernel queued it (CLOCK_REALTIME)
-    std::size_t arrival = 0;
+    std::uint64_t arrival = 0;
     std::size_t slot = 0;
     int tag = 0;
     std::size_t size = 0;
@@ -182,7 +182,10 @@ struct LoopbackBroker::Impl {
   std::vector<Client> clients = std::vector<Client>(kMaxClients);
   std::vector<BusDelivery> batch = std::vector<BusDelivery>(kDeliveryBatch);
   std::vector<Record> records = std::vector<Record>(kReadBatch);
+  std::vector<Record> spare = std::vector<Record>(kReadBatch);
   std::vector<std::size_t> order = std::vector<std::size_t>(kReadBatch);
+  std::size_t carry = 0;  // records read but kept for the next pass
+  std::uint64_t arrivals = 0;
   std::size_t batch_count = 0;
   std::int64_t read_realtime_ns = 0;
   int next_tag = 1;
@@ -263,6 +266,7 @@ int LoopbackBroker::run() {
       wait_ns = elapsed_ns(event, now);
       if (wait_ns < 0) wait_ns = 0;
     }
+    if (m.carry > 0) wait_ns = 0;
     if (m.config.idle_exit_ms >= 0 && m.had_node && m.nodes == 0) {
       const std::int64_t left = static_cast<std::int64_t>(m.config.idle_exit_ms) * 1000000 -
                                 elapsed_ns(now, m.last_left_ns);
@@ -317,15 +321,21 @@ int LoopbackBroker::run() {
           }
         }
       }
+    }
+    {
       // Gather what every node has queued, then handle it in the order the kernel queued it
       // (SO_TIMESTAMPNS): two frames sent one after the other by different nodes keep that
-      // order, as they would on a shared wire.
-      m.batch_count = 0;
+      // order, as they would on a shared wire. Only records queued before the pass began
+      // (cutoff) are handled now: a later one could still be overtaken by an earlier record of
+      // a node read before it, so it waits for the next pass.
+      std::int64_t cutoff = m.read_realtime_ns;
+      m.batch_count = m.carry;
       for (std::size_t k = 2; k < nfds; ++k) {
         Impl::Client& c = m.clients[owner[k]];
         if (c.fd != fds[k].fd || fds[k].revents == 0) continue;
         // Bounded per node, so one chatty node cannot starve the others.
-        for (int burst = 0; burst < 64 && m.batch_count < m.records.size(); ++burst) {
+        int burst = 0;
+        for (; burst < 64 && m.batch_count < m.records.size(); ++burst) {
           Impl::Record& rec = m.records[m.batch_count];
           iovec iov{rec.buf, sizeof(rec.buf)};
           alignas(cmsghdr) unsigned char control[CMSG_SPACE(sizeof(timespec))];
@@ -348,8 +358,7 @@ int LoopbackBroker::run() {
                     static_cast<std::int64_t>(stamp.tv_sec) * 1000000000 + stamp.tv_nsec;
               }
             }
-            rec.arrival = m.batch_count;
-            m.order[m.batch_count] = m.batch_count;
+            rec.arrival = m.arrivals++;
             ++m.batch_count;
             continue;
           }
@@ -358,7 +367,13 @@ int LoopbackBroker::run() {
           }
           break;
         }
+        if (burst == 64 || m.batch_count == m.records.size()) {
+          // This node has more queued: nothing after its last record read is safe yet.
+          const std::int64_t last = m.records[m.batch_count - 1].kernel_ns;
+          if (last < cutoff) cutoff = last;
+        }
       }
+      for (std::size_t i = 0; i < m.batch_count; ++i) m.order[i] = i;
       std::sort(m.order.begin(), m.order.begin() + static_cast<std::ptrdiff_t>(m.batch_count),
                 [&m](std::size_t x, std::size_t y) {
                   const Impl::Record& a = m.records[x];
@@ -366,12 +381,19 @@ int LoopbackBroker::run() {
                   return a.kernel_ns != b.kernel_ns ? a.kernel_ns < b.kernel_ns
                                                     : a.arrival < b.arrival;
                 });
+      std::size_t kept = 0;
       for (std::size_t i = 0; i < m.batch_count; ++i) {
         const Impl::Record& rec = m.records[m.order[i]];
+        if (rec.kernel_ns > cutoff) {
+          m.spare[kept++] = rec;  // for the next pass, still in order
+          continue;
+        }
         Impl::Client& c = m.clients[rec.slot];
         if (c.fd < 0 || c.tag != rec.tag) continue;  // the node left meanwhile
         m.handle(c, rec.buf, rec.size, now);
       }
+      m.records.swap(m.spare);
+      m.carry = kept;
     }
     for (;;) {
       const std::size_t n = m.model.advance(now, m.batch.data(), m.batch.size());
