@@ -1,1 +1,35 @@
-# Host-side plant simulator (added with the plant work).
+# Host-side plant simulator: robot models as data, Eigen dynamics, motors/amplifiers/encoders,
+# RK4 integrator (library dservo_sim), and the dservo-sim command-line tool (app/).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(fmt REQUIRED)
+
+set(dservo_sim_sources
+  src/model.cpp
+  src/dynamics.cpp
+  src/design.cpp
+  src/plant.cpp)
+
+add_library(dservo_sim STATIC ${dservo_sim_sources})
+target_include_directories(dservo_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(dservo_sim PUBLIC Eigen3::Eigen PRIVATE yaml-cpp dservo_warnings)
+
+# The same library built with EIGEN_RUNTIME_NO_MALLOC, for the test that the step allocates
+# nothing (the macro must be the same in every translation unit that instantiates Eigen).
+add_library(dservo_sim_nomalloc STATIC EXCLUDE_FROM_ALL ${dservo_sim_sources})
+target_include_directories(dservo_sim_nomalloc PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_compile_definitions(dservo_sim_nomalloc PUBLIC EIGEN_RUNTIME_NO_MALLOC)
+target_link_libraries(dservo_sim_nomalloc PUBLIC Eigen3::Eigen PRIVATE yaml-cpp dservo_warnings)
+
+# Directory of the shipped model files, for tests and tools.
+set(DSERVO_SIM_MODELS_DIR ${CMAKE_CURRENT_SOURCE_DIR}/models CACHE INTERNAL "")
+
+add_library(dservo_sim_cli STATIC app/cmd_dynamics.cpp app/cmd_drives.cpp app/cli_common.cpp)
+target_include_directories(dservo_sim_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/app)
+target_link_libraries(dservo_sim_cli PUBLIC dservo_sim CLI11::CLI11 nlohmann_json::nlohmann_json
+                      fmt::fmt PRIVATE dservo_warnings)
+
+add_executable(dservo-sim app/main.cpp)
+target_link_libraries(dservo-sim PRIVATE dservo_sim_cli dservo_warnings)

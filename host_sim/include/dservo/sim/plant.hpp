@@ -1,0 +1,107 @@
+// The plant the firmware is tested against: the arm (1) with gears (2), DC motors and
+// amplifiers (3)-(6) / Fig. 2 of the paper, and encoders, advanced one control period at a
+// time with the amplifier input voltages held (zero-order hold) and RK4 sub-steps.
+//
+// Per joint i (motor side: q_m = k_r q, ω_m = k_r q̇):
+//   v_a = sat(G_v v_c, ±V_max)
+//   i   = sat((v_a − k_v ω_m) / R_a, ±I_max)          (armature inductance neglected)
+//   τ_f = F_m ω_m + tanh(ω_m/ω_s) · (Tc+ if ω_m > 0 else Tc−)
+//   τ_i = k_r (k_t i − τ_f)                            (joint side, through the gear)
+//   B(q) q̈ + C(q,q̇) q̇ + g(q) = τ                       (rotor terms included in B, C)
+// The electromechanical state is (q, q̇): with no inductance the current is algebraic.
+#pragma once
+
+#include <cstdint>
+#include <random>
+
+#include "dservo/sim/design.hpp"
+#include "dservo/sim/dynamics.hpp"
+#include "dservo/sim/model.hpp"
+
+namespace dservo::sim {
+
+struct PlantConfig {
+  int substeps = 10;             ///< RK4 steps per advance() call (>= 1)
+  int average_inertia_grid = 7;  ///< grid for b̄ (average_inertia_kg_m2), used for d of (7)
+  std::uint64_t noise_seed = 1;  ///< tachometer noise generator seed (deterministic runs)
+};
+
+/// What the drives measure at the end of a period, per joint.
+struct Measurement {
+  Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxJoints, 1> encoder_counts;
+  JointVector motor_velocity_rad_s;  ///< as configured: tachometer or differentiated encoder
+  JointVector current_A;             ///< armature current
+};
+
+/// The true state for telemetry, at the end of a period.
+struct TrueState {
+  double time_s = 0.0;
+  JointVector q_rad, qd_rad_s, qdd_rad_s2;
+  JointVector q_motor_rad, qd_motor_rad_s;
+  JointVector v_a_V;  ///< amplifier output (after saturation)
+  JointVector current_A;
+  JointVector tau_joint_Nm;   ///< k_r (k_t i − friction)
+  JointVector coupling_d_Nm;  ///< d of (7), motor side, with b̄ of the nominal model
+  bool payload_changed = false;
+};
+
+class Plant {
+ public:
+  /// Validates `model` (ModelError) and starts at rest at q = 0 clamped into the limits.
+  Plant(ArmModel model, PlantConfig config = {});
+
+  int dof() const { return n_; }
+  const ArmModel& model() const { return model_; }
+  const JointVector& average_inertia_kg_m2() const { return b_bar_; }
+
+  /// Sets time 0 and the state; the encoders are re-read (no velocity jump at the next period).
+  void reset(const JointVector& q_rad, const JointVector& qd_rad_s);
+  /// Amplifier input voltages v_c, held until the next call. Non-finite values are taken as 0.
+  void set_command_voltages(const JointVector& v_c_V);
+  /// Advances by one period (period_s > 0) in config.substeps RK4 steps; no heap allocation.
+  void advance(double period_s);
+  /// Sensors sampled at the end of the last advance() (or at reset()).
+  const Measurement& measure() const { return measurement_; }
+  /// True state at the same instant.
+  const TrueState& true_state() const { return truth_; }
+  double time_s() const { return time_s_; }
+
+  /// Payload now (takes effect at once; q̇ is kept).
+  void set_payload(const Payload& payload);
+  /// Payload change at a given time, applied at the first sub-step boundary at or after it.
+  void schedule_payload_change(double time_s, const Payload& payload);
+
+  /// q̈ at (q, q̇) with the held voltages (for tests and analysis).
+  void acceleration(const JointVector& q_rad, const JointVector& qd_rad_s,
+                    JointVector& qdd_rad_s2) const;
+
+ private:
+  struct Electrical {
+    JointVector v_a_V, current_A, tau_joint_Nm;
+  };
+  void electrical(const JointVector& qd_rad_s, Electrical& e) const;
+  void sample(double period_s);
+  void apply_limits();
+
+  ArmModel model_;
+  PlantConfig config_;
+  int n_;
+  Dynamics dyn_;
+  JointVector b_bar_;
+  JointVector q_rad_, qd_rad_s_, v_c_V_;
+  double time_s_ = 0.0;
+  bool pending_payload_ = false;
+  double payload_time_s_ = 0.0;
+  Payload pending_;
+  bool payload_changed_ = false;
+  Eigen::Matrix<std::int64_t, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxJoints, 1> prev_counts_;
+  Measurement measurement_;
+  TrueState truth_;
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> normal_{0.0, 1.0};
+};
+
+/// Encoder reading of a motor angle: floor(q_m cpr / 2π), multi-turn, no wrap (int64).
+std::int64_t encoder_counts(double q_motor_rad, std::int64_t cpr);
+
+}  // namespace dservo::sim

@@ -1,0 +1,81 @@
+// The simulation step allocates nothing: checked two ways, with Eigen's runtime guard
+// (this binary and its dservo_sim_nomalloc library are built with EIGEN_RUNTIME_NO_MALLOC; any
+// Eigen heap allocation aborts while set_is_malloc_allowed(false)) and with a replaced
+// global operator new that counts every allocation.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include "dservo/sim/dynamics.hpp"
+#include "dservo/sim/plant.hpp"
+#include "kdl_reference.hpp"
+
+namespace {
+std::atomic<long> g_news{0};
+int* volatile g_sink = nullptr;  // keeps the probe allocation observable
+}  // namespace
+
+void* operator new(std::size_t size) {
+  g_news.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+  std::free(p);
+}
+
+namespace dservo::sim {
+namespace {
+
+#ifndef EIGEN_RUNTIME_NO_MALLOC
+#error "this test must be built with EIGEN_RUNTIME_NO_MALLOC"
+#endif
+
+TEST(HotPath, PlantAdvanceAndDynamicsDoNotAllocate) {
+  for (const char* file : {"puma560.yaml", "textbook-2link-payload.yaml"}) {
+    const ArmModel m = load_model_file(test::model_path(file));
+    Plant plant(m, PlantConfig{10, 3, 7});
+    const Dynamics dyn(m, RotorTerms::kIncluded);
+    const int n = m.dof();
+    JointVector q = JointVector::Constant(n, 0.2), qd = JointVector::Constant(n, 0.5);
+    JointVector v = JointVector::Constant(n, 1.5), out(n), c(n), g(n);
+    JointMatrix B;
+    Payload p;
+    p.mass_kg = 2.0;
+    plant.schedule_payload_change(0.005, p);
+    plant.advance(1e-3);  // warm-up outside the guarded window
+
+    const long before = g_news.load();
+    Eigen::internal::set_is_malloc_allowed(false);
+    for (int k = 0; k < 20; ++k) {
+      plant.set_command_voltages(v);
+      plant.advance(1e-3);
+      const Measurement& meas = plant.measure();
+      const TrueState& truth = plant.true_state();
+      (void)meas;
+      (void)truth;
+      dyn.terms(q, qd, B, c, g);
+      dyn.inverse_dynamics(q, qd, qd, out);
+      dyn.forward_dynamics(q, qd, v, out);
+    }
+    Eigen::internal::set_is_malloc_allowed(true);
+    EXPECT_EQ(g_news.load() - before, 0) << file;
+    EXPECT_TRUE(plant.true_state().payload_changed || plant.time_s() > 0.005);
+  }
+}
+
+TEST(HotPath, CountingOperatorNewSeesAllocations) {
+  // The counter works (otherwise the test above could not fail).
+  const long before = g_news.load();
+  g_sink = new int(3);
+  delete g_sink;
+  EXPECT_EQ(g_news.load() - before, 1);
+}
+
+}  // namespace
+}  // namespace dservo::sim
