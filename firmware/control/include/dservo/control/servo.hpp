@@ -87,7 +87,7 @@ constexpr bool gain_ok(double g) { return is_finite(g) && (g == 0 || (g > -1e30 
 }  // namespace detail
 
 template <class S>
-constexpr ServoConfigResult<S> make_servo_config(const Design& d, const ServoOptions& o) {
+ServoConfigResult<S> make_servo_config(const Design& d, const ServoOptions& o) {
   using G = typename S::gain;
   ServoConfigResult<S> r;
   auto bad = [&r](ServoConfigStatus s, const char* f) {
@@ -171,7 +171,7 @@ constexpr ServoConfigResult<S> make_servo_config(const Design& d, const ServoOpt
 // Bumpless start: the filter starts at the measured position at rest, the integrator holds
 // v_c_V (e.g. the voltage applied before the loop closed), the feedforward lag is settled.
 template <class S>
-constexpr void servo_reset(const ServoConfig<S>& c, ServoState<S>& st, typename S::angle theta_rad,
+void servo_reset(const ServoConfig<S>& c, ServoState<S>& st, typename S::angle theta_rad,
                            typename S::volt v_c_V) {
   st = ServoState<S>{};
   svf_reset(st.svf, theta_rad);
@@ -183,7 +183,7 @@ constexpr void servo_reset(const ServoConfig<S>& c, ServoState<S>& st, typename 
 }
 
 template <class S>
-constexpr ServoOutput<S> servo_apply(const ServoConfig<S>& c, ServoState<S>& st,
+ServoOutput<S> servo_apply(const ServoConfig<S>& c, ServoState<S>& st,
                                      const ServoInput<S>& in) {
   using V = typename S::volt;
   ServoOutput<S> out;
@@ -232,5 +232,18 @@ constexpr ServoOutput<S> servo_apply(const ServoConfig<S>& c, ServoState<S>& st,
   out.v_c_V = out.loops.v_c_V;
   return out;
 }
+
+// The three scalar sets are compiled once, in the library (src/instances.cpp): callers link
+// that copy, so its size is the real cost on a board and a profiler sees one function.
+#define DSERVO_SERVO_EXTERN(SET)                                                                  \
+  extern template ServoConfigResult<SET> make_servo_config<SET>(const Design&, const ServoOptions&); \
+  extern template void servo_reset<SET>(const ServoConfig<SET>&, ServoState<SET>&, SET::angle,     \
+                                        SET::volt);                                                \
+  extern template ServoOutput<SET> servo_apply<SET>(const ServoConfig<SET>&, ServoState<SET>&,     \
+                                                    const ServoInput<SET>&);
+DSERVO_SERVO_EXTERN(FloatScalars<float>)
+DSERVO_SERVO_EXTERN(FloatScalars<double>)
+DSERVO_SERVO_EXTERN(FixedScalars)
+#undef DSERVO_SERVO_EXTERN
 
 }  // namespace dservo::control
