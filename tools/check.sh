@@ -11,7 +11,10 @@ echo "== host build (release preset)"
 cmake --preset release >/dev/null
 cmake --build --preset release -j"$jobs"
 
-echo "== host tests: all tiers"
+echo "== vm tier: prepare the qemu guest with Debian's kernel (real SocketCAN)"
+tests/vm/vcan-vm.sh --setup
+
+echo "== host tests: all tiers (unit, sim, integration, vm)"
 ctest --preset release -j"$jobs"
 
 echo "== Cortex-M4F control core (arm-none-eabi)"

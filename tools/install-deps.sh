@@ -14,7 +14,7 @@ host_pkgs=(
 board_pkgs=(
   gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib qemu-system-arm
   g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user-static
-  qemu-system-x86 busybox-static cpio kmod
+  qemu-system-x86 busybox-static cpio kmod xz-utils
 )
 
 pkgs=("${host_pkgs[@]}")
