@@ -330,9 +330,11 @@ int LoopbackBroker::run() {
       // a node read before it, so it waits for the next pass.
       std::int64_t cutoff = m.read_realtime_ns;
       m.batch_count = m.carry;
-      for (std::size_t k = 2; k < nfds; ++k) {
-        Impl::Client& c = m.clients[owner[k]];
-        if (c.fd != fds[k].fd || fds[k].revents == 0) continue;
+      for (std::size_t slot = 0; slot < m.clients.size(); ++slot) {
+        Impl::Client& c = m.clients[slot];
+        // Every node is read, not just those ppoll flagged (nor only those known before this
+        // pass): a record queued before the cutoff must be handled in this pass.
+        if (c.fd < 0) continue;
         // Bounded per node, so one chatty node cannot starve the others.
         int burst = 0;
         for (; burst < 64 && m.batch_count < m.records.size(); ++burst) {
@@ -347,7 +349,7 @@ int LoopbackBroker::run() {
           const ssize_t n = ::recvmsg(c.fd, &msg, MSG_DONTWAIT);
           if (n > 0) {
             rec.size = static_cast<std::size_t>(n);
-            rec.slot = owner[k];
+            rec.slot = slot;
             rec.tag = c.tag;
             rec.kernel_ns = m.read_realtime_ns;
             for (cmsghdr* h = CMSG_FIRSTHDR(&msg); h != nullptr; h = CMSG_NXTHDR(&msg, h)) {
