@@ -26,7 +26,19 @@ constexpr double kTol = 1e-9;
 
 class KdlAgreement : public ::testing::TestWithParam<const char*> {
  protected:
-  void SetUp() override { model = load_model_file(test::model_path(GetParam())); }
+  // "puma560+transverse": the PUMA 560 with rotors of transverse inertia 0.5 I_m, so that the
+  // carrier-rotation terms of the rotor tensor (zero for a thin disc) are exercised too.
+  void SetUp() override {
+    const std::string p = GetParam();
+    if (p == "puma560+transverse") {
+      model = load_model_file(test::model_path("puma560.yaml"));
+      for (Joint& j : model.joints) {
+        j.drive.rotor_transverse_inertia_kg_m2 = 0.5 * j.drive.rotor_inertia_kg_m2;
+      }
+    } else {
+      model = load_model_file(test::model_path(p));
+    }
+  }
   ArmModel model;
 };
 
@@ -173,13 +185,13 @@ TEST_P(KdlAgreement, WithRotorsCoriolisIsKdlPlusLagrangianOfRotorBodies) {
 }
 
 INSTANTIATE_TEST_SUITE_P(ShippedArms, KdlAgreement,
-                         ::testing::Values("puma560.yaml", "textbook-2link.yaml",
-                                           "textbook-2link-payload.yaml"),
+                         ::testing::Values("puma560.yaml", "puma560+transverse",
+                                           "textbook-2link.yaml", "textbook-2link-payload.yaml"),
                          [](const auto& p) {
                            std::string s = p.param;
                            s = s.substr(0, s.find('.'));
                            for (char& ch : s)
-                             if (ch == '-') ch = '_';
+                             if (ch == '-' || ch == '+') ch = '_';
                            return s;
                          });
 
