@@ -185,6 +185,43 @@ TEST(Scaling, VoltageRoundsToMillivoltsAndSaturates) {
   EXPECT_FLOAT_EQ(dp::voltage_from_raw(-32767), -32.767f);
 }
 
+// 0x2012: the setpoint LSB is configurable (uV per LSB); the default keeps the 1 mV scale.
+TEST(Scaling, VoltageResolutionScalesSetpointBothWays) {
+  // 20 mV per LSB: 600 V is 30000 LSB, the range is +-655.34 V.
+  EXPECT_EQ(dp::voltage_to_raw(600.0f, 20000).raw, 30000);
+  EXPECT_EQ(dp::voltage_to_raw(-600.0f, 20000).raw, -30000);
+  EXPECT_EQ(dp::voltage_to_raw(0.0299f, 20000).raw, 1);  // rounds to the nearest 20 mV
+  const auto hi = dp::voltage_to_raw(700.0f, 20000);
+  EXPECT_EQ(hi.raw, 32767);
+  EXPECT_EQ(hi.status, dp::ScaleStatus::kSaturated);
+  EXPECT_FLOAT_EQ(dp::voltage_from_raw(30000, 20000), 600.0f);
+  EXPECT_FLOAT_EQ(dp::voltage_from_raw(-32767, 20000), -655.34f);
+  // 1 uV per LSB: +-32.767 mV.
+  EXPECT_EQ(dp::voltage_to_raw(0.001f, 1).raw, 1000);
+  EXPECT_FLOAT_EQ(dp::voltage_from_raw(1000, 1), 0.001f);
+  // 100000 uV (the coarsest): 0.1 V per LSB.
+  EXPECT_EQ(dp::voltage_to_raw(3276.7f, 100000).raw, 32767);
+  // The explicit default equals the implicit one, value for value.
+  for (int raw = -32767; raw <= 32767; raw += 97) {
+    const auto r = static_cast<int16_t>(raw);
+    EXPECT_EQ(dp::voltage_from_raw(r, 1000), dp::voltage_from_raw(r));
+    const float v = dp::voltage_from_raw(r);
+    EXPECT_EQ(dp::voltage_to_raw(v, 1000).raw, dp::voltage_to_raw(v).raw);
+    EXPECT_EQ(dp::voltage_to_raw(v).raw, raw);
+  }
+}
+
+TEST(Scaling, VoltageResolutionOutsideItsRangeIsNeverSent) {
+  for (uint32_t lsb : {0u, 100001u, 0xFFFFFFFFu}) {
+    const auto r = dp::voltage_to_raw(1.0f, lsb);
+    EXPECT_EQ(r.status, dp::ScaleStatus::kNotANumber) << lsb;
+    EXPECT_EQ(r.raw, 0);
+    EXPECT_EQ(dp::voltage_from_raw(1000, lsb), 0.0f) << lsb;
+  }
+  EXPECT_TRUE(dp::voltage_lsb_valid(1));
+  EXPECT_TRUE(dp::voltage_lsb_valid(100000));
+}
+
 TEST(Scaling, VelocityUsesOneSixtyFourthCountPerMillisecond) {
   EXPECT_EQ(dp::velocity_to_raw(15.625f).raw, 1);
   EXPECT_EQ(dp::velocity_to_raw(-1000.0f).raw, -64);  // 1 count/ms

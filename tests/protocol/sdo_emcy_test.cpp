@@ -96,6 +96,29 @@ TEST(Sdo, WriteThenReadBackSignedAndUnsigned) {
   EXPECT_EQ(s.read(0x6060, 0).data, 0xFFu);
 }
 
+TEST(Sdo, VoltageResolutionObjectDefaultsToOneMillivoltAndChecksItsRange) {
+  Server s;
+  EXPECT_EQ(s.read(0x2012, 0).data, 1000u);
+  EXPECT_EQ(s.read(0x2012, 0).size, 4);
+  EXPECT_EQ(s.write(0x2012, 0, 4, 20000).kind, sdo::Kind::kDownloadResponse);
+  int64_t v = 0;
+  ASSERT_TRUE(od::get(s.store, 0x2012, 0, v));
+  EXPECT_EQ(v, 20000);
+  auto m = s.write(0x2012, 0, 4, 0);
+  EXPECT_EQ(m.kind, sdo::Kind::kAbort);
+  EXPECT_EQ(m.data, 0x06090032u);  // too low
+  m = s.write(0x2012, 0, 4, 100001);
+  EXPECT_EQ(m.kind, sdo::Kind::kAbort);
+  EXPECT_EQ(m.data, 0x06090031u);  // too high
+  m = s.write(0x2012, 0, 2, 500);
+  EXPECT_EQ(m.kind, sdo::Kind::kAbort);  // an U32 object takes 4 bytes
+  ASSERT_TRUE(od::get(s.store, 0x2012, 0, v));
+  EXPECT_EQ(v, 20000);  // failed writes leave the value
+  od::reset_to_defaults(s.store);
+  ASSERT_TRUE(od::get(s.store, 0x2012, 0, v));
+  EXPECT_EQ(v, 1000);
+}
+
 TEST(Sdo, AbortsUnknownObjectAndUnknownSubindex) {
   Server s;
   auto m = s.read(0x1234, 0);

@@ -44,8 +44,10 @@ Scaled<int16_t> velocity_to_raw(float velocity_counts_s) {
   return to_i16(velocity_counts_s * (1.0f / kVelocityLsb_counts_s));  // 1/15.625 = 0.064
 }
 
-Scaled<int16_t> voltage_to_raw(float voltage_V) {
-  return to_i16(voltage_V * 1000.0f);
+Scaled<int16_t> voltage_to_raw(float voltage_V, uint32_t lsb_uV) {
+  if (!voltage_lsb_valid(lsb_uV)) return {0, ScaleStatus::kNotANumber};
+  // 1e6 / lsb in float: exact 1000 for the default, so the 1 mV path is unchanged.
+  return to_i16(voltage_V * (1.0e6f / static_cast<float>(lsb_uV)));
 }
 
 Scaled<int16_t> torque_to_raw(float torque_Nm, float rated_torque_Nm) {

@@ -1,5 +1,7 @@
 #include "dservo/protocol/object_dictionary.hpp"
 
+#include "dservo/protocol/cyclic.hpp"
+
 namespace dservo::protocol::od {
 namespace {
 
@@ -28,8 +30,9 @@ constexpr std::array<Entry, kEntryCount> kEntries{{
   {0x1018u, 3, DT::kUnsigned32, AC::kRo,    false, 0, kU32, 0x00010000ll, "Revision number (1.0)"},
   {0x1018u, 4, DT::kUnsigned32, AC::kRo,    false, 0, kU32, 0,     "Serial number"},
   {0x1019u, 0, DT::kUnsigned8,  AC::kRw,    false, 0, 240,  240,   "Synchronous counter overflow value"},
-  {0x2010u, 0, DT::kInteger16,  AC::kRw,    true,  -kI16, kI16, 0, "Target voltage v_c (mV)"},
-  {0x2011u, 0, DT::kUnsigned16, AC::kRw,    false, 0, kI16, 10000, "Voltage limit |v_c| (mV)"},
+  {0x2010u, 0, DT::kInteger16,  AC::kRw,    true,  -kI16, kI16, 0, "Target voltage v_c (LSB of 0x2012)"},
+  {0x2011u, 0, DT::kUnsigned16, AC::kRw,    false, 0, kI16, 10000, "Voltage limit |v_c| (LSB of 0x2012)"},
+  {0x2012u, 0, DT::kUnsigned32, AC::kRw,    false, kVoltageLsbMin_uV, kVoltageLsbMax_uV, kVoltageLsbDefault_uV, "Target voltage resolution (uV per LSB)"},
   {0x603Fu, 0, DT::kUnsigned16, AC::kRo,    true,  0, kU16, 0,     "Error code"},
   {0x6040u, 0, DT::kUnsigned16, AC::kRw,    true,  0, kU16, 0,     "Controlword"},
   {0x6041u, 0, DT::kUnsigned16, AC::kRo,    true,  0, kU16, 0,     "Statusword"},

@@ -5,10 +5,16 @@ The layouts are those of include/dservo/protocol/*.hpp and README.md. The unit t
 tests/protocol/dbc_test.cpp parses the generated file and decodes frames built by the C++
 encoders, so a change of layout that is not carried here fails the test.
 
-Usage: gen_dbc.py [output]   (default: dservo.dbc next to this script's parent folder)
+Usage: gen_dbc.py [--voltage-lsb-uV N] [output]
+  output             default: dservo.dbc next to this script's parent folder
+  --voltage-lsb-uV N the drives' target voltage resolution 0x2012 in uV per LSB (1..100000,
+                     default 1000 = 1 mV). The committed dservo.dbc is the default; a bus whose
+                     drives are configured with another resolution (e.g. 20000 for the textbook
+                     arm's +-600 V) needs its own DBC, generated with this option, so that
+                     CMD_TargetVoltage decodes in volts.
 """
+import argparse
 import pathlib
-import sys
 
 JOINTS = range(1, 7)
 CONTROLLER_BASE = 0x40
@@ -35,8 +41,17 @@ def bo(can_id, name, dlc, tx, signals):
 
 
 def main():
-    out = pathlib.Path(sys.argv[1]) if len(sys.argv) > 1 else \
-        pathlib.Path(__file__).resolve().parent.parent / "dservo.dbc"
+    ap = argparse.ArgumentParser(description="Write the DBC of the dservo drive protocol.")
+    ap.add_argument("output", nargs="?",
+                    default=str(pathlib.Path(__file__).resolve().parent.parent / "dservo.dbc"))
+    ap.add_argument("--voltage-lsb-uV", dest="lsb_uv", type=int, default=1000,
+                    help="target voltage resolution 0x2012, uV per LSB (1..100000)")
+    args = ap.parse_args()
+    if not 1 <= args.lsb_uv <= 100000:
+        ap.error(f"--voltage-lsb-uV {args.lsb_uv}: allowed range 1..100000")
+    out = pathlib.Path(args.output)
+    v_lsb = args.lsb_uv / 1e6  # decimal division: 1000 -> 0.001 exactly as written
+    v_max = 32767 * args.lsb_uv / 1e6
     drives = [f"Drive{j}" for j in JOINTS]
     ctrls = [f"Controller{j}" for j in JOINTS]
     msgs = []
@@ -87,12 +102,12 @@ def main():
             sg("CMD_AliveCounter", 8, 4, lo=0, hi=14, rx=d),
             sg("CMD_SetpointKind", 12, 4, lo=0, hi=1, rx=d, mux="M"),
             sg("CMD_Controlword", 16, 16, rx=d),
-            sg("CMD_TargetVoltage", 32, 16, signed=True, factor=0.001, lo=-32.767, hi=32.767,
+            sg("CMD_TargetVoltage", 32, 16, signed=True, factor=v_lsb, lo=-v_max, hi=v_max,
                unit="V", rx=d, mux="m0"),
             sg("CMD_TargetTorque", 32, 16, signed=True, factor=0.1, lo=-3276.7, hi=3276.7,
                unit="%", rx=d, mux="m1"),
         ]))
-        comments.append(f'CM_ BO_ {rpdo1} "RPDO1 of drive {j}, every cycle, E2E protected (Data ID 0x{0xD000 | rpdo1:04X}); kind 0 = target voltage 0x2010 (mode -1), 1 = target torque 0x6071 (mode 10, % of rated torque 0x6076).";')
+        comments.append(f'CM_ BO_ {rpdo1} "RPDO1 of drive {j}, every cycle, E2E protected (Data ID 0x{0xD000 | rpdo1:04X}); kind 0 = target voltage 0x2010 (mode -1, {args.lsb_uv} uV per LSB = object 0x2012), 1 = target torque 0x6071 (mode 10, % of rated torque 0x6076).";')
         values.append(f'VAL_ {rpdo1} CMD_SetpointKind 0 "Voltage" 1 "Torque" ;')
 
         tpdo2 = 0x280 + j

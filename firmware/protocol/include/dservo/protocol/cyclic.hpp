@@ -20,8 +20,19 @@ namespace dservo::protocol {
 // Velocity: 1 LSB = 1/64 count per ms = 15.625 counts/s; int16 range +-32767 LSB =
 //   +-511,984 counts/s (about 7,500 rpm for a 4096-count encoder; resolution 0.23 rpm there).
 inline constexpr float kVelocityLsb_counts_s = 15.625f;
-// Voltage setpoint (manufacturer mode -1, object 0x2010): 1 LSB = 1 mV, int16 = +-32.767 V.
-inline constexpr float kVoltageLsb_V = 0.001f;
+// Voltage setpoint (manufacturer mode -1, object 0x2010) and voltage limit 0x2011: int16 in
+// units of the target voltage resolution 0x2012, in uV per LSB, 1..100000. The default 1000 uV
+// (1 mV) gives +-32.767 V; a drive for higher voltages is configured with a coarser LSB (the
+// textbook arm: k_v = 2 V s/rad at about 236 rad/s needs about +-600 V, e.g. 20000 uV = 20 mV
+// for +-655.34 V). Both ends must use the same value: the controller writes 0x2012 by SDO at
+// start-up, before it writes the limit 0x2011 (which is in the same unit).
+inline constexpr float kVoltageLsb_V = 0.001f;  // the default LSB, 1 mV
+inline constexpr uint32_t kVoltageLsbDefault_uV = 1000u;
+inline constexpr uint32_t kVoltageLsbMin_uV = 1u;
+inline constexpr uint32_t kVoltageLsbMax_uV = 100000u;
+inline constexpr bool voltage_lsb_valid(uint32_t lsb_uV) {
+  return lsb_uV >= kVoltageLsbMin_uV && lsb_uV <= kVoltageLsbMax_uV;
+}
 // Torque setpoint (cyclic synchronous torque, mode 10, object 0x6071): 1 LSB = 1 per mille of
 // the motor rated torque 0x6076, int16 (CiA 402 unit).
 inline constexpr float kTorqueLsb_rated = 0.001f;
@@ -40,7 +51,8 @@ struct Scaled {
 
 // Rounds to nearest, saturates to the int16 (int32) range, rejects NaN. +-inf saturates.
 Scaled<int16_t> velocity_to_raw(float velocity_counts_s);
-Scaled<int16_t> voltage_to_raw(float voltage_V);
+// An LSB outside 1..100000 uV gives {0, kNotANumber}: nothing that may be sent.
+Scaled<int16_t> voltage_to_raw(float voltage_V, uint32_t lsb_uV = kVoltageLsbDefault_uV);
 Scaled<int16_t> torque_to_raw(float torque_Nm, float rated_torque_Nm);  // rated > 0 else NaN
 // Double precision: int32 counts need 32 bits of mantissa. Used by the drive emulation on the
 // host; the firmware only ever reads positions as int32.
@@ -48,8 +60,12 @@ Scaled<int32_t> position_to_raw(double position_counts);
 inline constexpr float velocity_from_raw(int16_t raw) {
   return kVelocityLsb_counts_s * raw;
 }
-inline constexpr float voltage_from_raw(int16_t raw_mV) {
-  return kVoltageLsb_V * raw_mV;
+// Volts of a raw setpoint at an LSB of lsb_uV; an LSB outside 1..100000 uV gives 0 V (a drive
+// never applies a voltage it cannot scale).
+inline constexpr float voltage_from_raw(int16_t raw, uint32_t lsb_uV = kVoltageLsbDefault_uV) {
+  if (lsb_uV == kVoltageLsbDefault_uV) return kVoltageLsb_V * raw;  // the exact 1 mV path
+  if (!voltage_lsb_valid(lsb_uV)) return 0.0f;
+  return static_cast<float>(static_cast<double>(raw) * static_cast<double>(lsb_uV) * 1e-6);
 }
 
 // --- Feedback: TPDO1 -------------------------------------------------------------------------

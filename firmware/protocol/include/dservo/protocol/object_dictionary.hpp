@@ -47,8 +47,11 @@ inline constexpr uint16_t kConsumerHeartbeatTime = 0x1016u;
 inline constexpr uint16_t kProducerHeartbeatTime = 0x1017u;
 inline constexpr uint16_t kIdentity = 0x1018u;
 inline constexpr uint16_t kSyncCounterOverflow = 0x1019u;
-inline constexpr uint16_t kTargetVoltage = 0x2010u;  // manufacturer: v_c setpoint, mV
-inline constexpr uint16_t kVoltageLimit = 0x2011u;   // manufacturer: |v_c| limit, mV
+inline constexpr uint16_t kTargetVoltage = 0x2010u;  // manufacturer: v_c setpoint, LSB of 0x2012
+inline constexpr uint16_t kVoltageLimit = 0x2011u;   // manufacturer: |v_c| limit, LSB of 0x2012
+// manufacturer: the LSB of 0x2010/0x2011 and of the RPDO1 voltage setpoint, in uV (default 1000
+// = 1 mV; 20000 = 20 mV gives +-655 V for the textbook arm's drives)
+inline constexpr uint16_t kTargetVoltageResolution = 0x2012u;
 inline constexpr uint16_t kErrorCode = 0x603Fu;
 inline constexpr uint16_t kControlword = 0x6040u;
 inline constexpr uint16_t kStatusword = 0x6041u;
@@ -82,7 +85,7 @@ struct Entry {
 };
 
 // The table, sorted by (index, subindex).
-inline constexpr std::size_t kEntryCount = 32;
+inline constexpr std::size_t kEntryCount = 33;
 const std::array<Entry, kEntryCount>& entries();
 
 // Position of (index, subindex) in entries(), or -1. `index_exists` tells the caller whether a
