@@ -13,7 +13,8 @@ mount -t 9p -o trans=virtio,version=9p2000.L,ro,msize=512000,cache=loose hostroo
   echo "guest: no host root share"
 R=/mnt/root
 B=$(cat /mnt/ctl/build)
-mount -t 9p -o trans=virtio,version=9p2000.L,msize=512000 build "$R$B" || echo "guest: no build share"
+mkdir -p /mnt/hosttmp
+mount --bind $R/tmp /mnt/hosttmp
 mount --rbind /proc $R/proc
 mount --rbind /sys $R/sys
 mount --rbind /dev $R/dev
@@ -21,6 +22,18 @@ mount -t tmpfs tmp $R/tmp
 mount -t tmpfs run $R/run
 mkdir -p $R/tmp/ctl
 mount --bind /mnt/ctl $R/tmp/ctl
+# A checkout under the host's /tmp (CI clones anywhere) stays visible under the guest's
+# writable /tmp: bind its top folder back from the host's (read-only) view.
+case "$B" in
+  /tmp/*)
+    top=${B#/tmp/}
+    top=${top%%/*}
+    mkdir -p "$R/tmp/$top"
+    mount --bind "/mnt/hosttmp/$top" "$R/tmp/$top" || echo "guest: cannot expose /tmp/$top"
+    ;;
+esac
+# The build folder last, read-write, over whatever the lines above exposed.
+mount -t 9p -o trans=virtio,version=9p2000.L,msize=512000 build "$R$B" || echo "guest: no build share"
 chroot $R /bin/sh -c 'ip link set lo up; ip link add dev vcan0 type vcan && ip link set up vcan0 &&
   ip link add dev vcan1 type vcan && ip link set vcan1 mtu 16 && ip link set up vcan1' ||
   echo "guest: creating vcan0/vcan1 failed"
