@@ -11,5 +11,6 @@ namespace dservo::tools {
 using Runner = std::function<int()>;
 
 Runner add_design_command(CLI::App& app);
+Runner add_plan_command(CLI::App& app);
 
 }  // namespace dservo::tools

@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
     runners[app.get_subcommands({})[before]] = std::move(r);
   };
   add(&dservo::tools::add_design_command);
+  add(&dservo::tools::add_plan_command);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

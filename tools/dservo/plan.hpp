@@ -1,0 +1,36 @@
+// The scenario's joint trajectories (driven joints follow theirs, the others hold) and the
+// off-line planner of the coupling torque (7).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "dservo/sim/types.hpp"
+#include "dservo/trajectory/trajectory.hpp"
+#include "scenario.hpp"
+
+namespace dservo::tools {
+
+class JointTrajectories {
+ public:
+  JointTrajectories(const Scenario& s, int dof);
+  trajectory::Sample<double> joint(int index, double t) const;  // 0-based joint index
+  void at(double t, sim::JointVector& q, sim::JointVector& qd, sim::JointVector& qdd) const;
+
+ private:
+  struct Entry {
+    int index = 0;
+    bool trapezoid = false;
+    trajectory::Quintic<double> quintic;
+    trajectory::Trapezoid<double> trap;
+  };
+  int dof_;
+  std::vector<double> hold_;
+  std::vector<Entry> entries_;
+};
+
+// Writes <out>/<name>-joint<j>-coupling.csv ("t_s,d_Nm", one row per control period from 0 to
+// the scenario's duration); returns the paths in the order of s.joints.
+std::vector<std::string> write_coupling_tables(const Scenario& s, const std::string& out_dir);
+
+}  // namespace dservo::tools

@@ -1,0 +1,61 @@
+// Scenario files (host_sim/scenarios/*.yaml): an arm model, the joints to drive with their
+// trajectories and controllers, and the run's timing. Read by `dservo plan` and `dservo run`.
+// Errors name the file, the line, the field and the allowed range (ScenarioError).
+#pragma once
+
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace dservo::tools {
+
+class ScenarioError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct TrajectorySpec {
+  std::string type = "quintic";  // quintic | trapezoid
+  double q0_rad = 0, q1_rad = 0, t0_s = 0, duration_s = 1, cruise_rad_s = 0;
+};
+
+struct ControllerSpec {
+  int scheme = 2;
+  double omega_n_rad_s = 0, zeta = 0;
+  double T_P_s = 0;         // scheme 1
+  double X_R = 0;           // scheme 3, absolute, or
+  double X_R_ratio = 0;     // scheme 3: X_R / (omega_n^2 / k_m) = 1 + k_m K_A k_TA
+  double T_A_s = 0;         // scheme 3; 0 = T_m
+  double svf_omega_nf_rad_s = 0, svf_zeta_f = 1.0;
+  bool feedforward = true;        // (27)-(29)
+  bool model_feedforward = false; // the planned coupling torque (7)
+  double v_max_V = 0;             // 0: the drive's amplifier limit
+  std::string scalar = "float";   // float | fixed
+  std::string velocity = "measured";  // measured (the drive's) | filter (the state variable filter's)
+};
+
+struct JointSpec {
+  int joint = 0;  // 1-based index into the model
+  TrajectorySpec trajectory;
+  ControllerSpec controller;
+};
+
+struct Scenario {
+  std::string file;   // as given
+  std::string dir;    // folder of the file (relative paths resolve against it)
+  std::string name;
+  std::string model;  // resolved path
+  double period_s = 1e-3;
+  double duration_s = 1.0;
+  std::string mode = "lockstep";  // lockstep | realtime
+  double bus_bitrate = 1e6;
+  std::vector<JointSpec> joints;
+  bool has_payload_change = false;
+  double payload_change_time_s = 0, payload_change_mass_kg = 0;
+  std::vector<double> initial_q_rad;  // optional, all joints; default: each driven joint's q0, else 0
+};
+
+Scenario load_scenario(const std::string& path);
+
+}  // namespace dservo::tools
