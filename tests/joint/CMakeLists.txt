@@ -1,0 +1,5 @@
+# Unit tests of firmware/joint (and of dservo-fw's configuration), label unit.
+dservo_add_test(dservo_joint_tests unit
+  SOURCES joint_test.cpp alloc_counter.cpp
+  LIBS dservo_joint)
+target_compile_features(dservo_joint_tests PRIVATE cxx_std_20)
