@@ -1,13 +1,13 @@
 # PUMA 560, the first three joints on quintic moves near their speed limits (peak joint
 # speeds 1.9, 1.3 and 1.6 rad/s, about 2/3 of the amplifier's voltage at the motors), the
-# wrist held by its brakes at the nominal pose qn = [0, pi/4, pi, 0, pi/4, 0].
+# wrist held by its brakes, from q = [0, pi/4, -pi/2, 0, pi/4, 0] (inside every joint limit).
 # Scheme 3, omega_n = 20 rad/s, zeta = 0.8, X_R = 4 omega_n^2/k_m; linear feedforward (29) and the planned model-based feedforward of (7). The default scenario.
 name: puma560-scheme3-ff
 model: ../models/puma560.yaml
 period_s: 0.001
 duration_s: 2.0
 mode: lockstep
-initial_q_rad: [0.0, 0.7853981633974483, 3.141592653589793, 0.0, 0.7853981633974483, 0.0]
+initial_q_rad: [0.0, 0.7853981633974483, -1.5707963267948966, 0.0, 0.7853981633974483, 0.0]
 controller:
   scheme: 3
   omega_n_rad_s: 20.0
@@ -23,5 +23,5 @@ joints:
   - joint: 2
     trajectory: {type: quintic, q0_rad: 0.7853981633974483, q1_rad: 1.5853981633974483, t0_s: 0.2, duration_s: 1.2}
   - joint: 3
-    trajectory: {type: quintic, q0_rad: 3.141592653589793, q1_rad: 2.141592653589793, t0_s: 0.2, duration_s: 1.2}
+    trajectory: {type: quintic, q0_rad: -1.5707963267948966, q1_rad: -0.5707963267948966, t0_s: 0.2, duration_s: 1.2}
 
