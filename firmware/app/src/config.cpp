@@ -1,0 +1,458 @@
+#include "config.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+namespace dservo::app {
+namespace {
+
+struct Error {
+  std::string text;
+};
+
+std::string fmt(double x) {
+  std::ostringstream s;
+  s << x;
+  return s.str();
+}
+
+class Reader {
+ public:
+  explicit Reader(std::string file) : file_(std::move(file)) {}
+
+  [[noreturn]] void fail(const YAML::Node& n, const std::string& field, const std::string& what) {
+    const int line = n.IsDefined() ? n.Mark().line + 1 : 0;
+    throw Error{file_ + ":" + std::to_string(line > 0 ? line : 1) + ": " + field + ": " + what};
+  }
+
+  // A mapping whose keys must all be in `allowed`.
+  void keys(const YAML::Node& map, const std::string& where, const std::set<std::string>& allowed) {
+    if (!map.IsMap()) fail(map, where, "must be a mapping");
+    for (const auto& kv : map) {
+      const std::string k = kv.first.as<std::string>();
+      if (!allowed.count(k)) {
+        std::string list;
+        for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+        fail(kv.first, where.empty() ? k : where + "." + k, "unknown key (allowed: " + list + ")");
+      }
+    }
+  }
+
+  double number(const YAML::Node& map, const std::string& where, const char* key, double lo,
+                double hi, const char* unit, const double* def) {
+    const std::string field = where.empty() ? key : where + "." + key;
+    const YAML::Node n = map[key];
+    if (!n.IsDefined() || n.IsNull()) {
+      if (def) return *def;
+      fail(map, field, std::string("missing (required, ") + range(lo, hi, unit) + ")");
+    }
+    double v = 0;
+    try {
+      v = n.as<double>();
+    } catch (const YAML::Exception&) {
+      fail(n, field, "'" + n.as<std::string>() + "' is not a number (" + range(lo, hi, unit) + ")");
+    }
+    if (!std::isfinite(v) || v < lo || v > hi) {
+      fail(n, field, fmt(v) + " outside the allowed range " + range(lo, hi, unit));
+    }
+    return v;
+  }
+  double number(const YAML::Node& map, const std::string& where, const char* key, double lo,
+                double hi, const char* unit, double def) {
+    return number(map, where, key, lo, hi, unit, &def);
+  }
+  double required(const YAML::Node& map, const std::string& where, const char* key, double lo,
+                  double hi, const char* unit) {
+    return number(map, where, key, lo, hi, unit, nullptr);
+  }
+  long integer(const YAML::Node& map, const std::string& where, const char* key, long lo, long hi,
+               long def, bool req = false) {
+    const std::string field = where.empty() ? key : where + "." + key;
+    const YAML::Node n = map[key];
+    if (!n.IsDefined() || n.IsNull()) {
+      if (!req) return def;
+      fail(map, field,
+           "missing (required, integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+               "])");
+    }
+    long v = 0;
+    try {
+      v = n.as<long>();
+    } catch (const YAML::Exception&) {
+      fail(n, field,
+           "'" + n.as<std::string>() + "' is not an integer in [" + std::to_string(lo) + ", " +
+               std::to_string(hi) + "]");
+    }
+    if (v < lo || v > hi) {
+      fail(n, field,
+           std::to_string(v) + " outside the allowed range [" + std::to_string(lo) + ", " +
+               std::to_string(hi) + "]");
+    }
+    return v;
+  }
+  bool boolean(const YAML::Node& map, const std::string& where, const char* key, bool def) {
+    const YAML::Node n = map[key];
+    if (!n.IsDefined() || n.IsNull()) return def;
+    try {
+      return n.as<bool>();
+    } catch (const YAML::Exception&) {
+      fail(n, where.empty() ? key : where + "." + key, "must be true or false");
+    }
+  }
+  std::string choice(const YAML::Node& map, const std::string& where, const char* key,
+                     const std::set<std::string>& allowed, const char* def) {
+    const std::string field = where.empty() ? key : where + "." + key;
+    const YAML::Node n = map[key];
+    if (!n.IsDefined() || n.IsNull()) {
+      if (def) return def;
+      fail(map, field, "missing (required)");
+    }
+    const std::string v = n.as<std::string>();
+    if (!allowed.count(v)) {
+      std::string list;
+      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+      fail(n, field, "'" + v + "' is not one of " + list);
+    }
+    return v;
+  }
+
+  static std::string range(double lo, double hi, const char* unit) {
+    std::string u = unit && *unit ? std::string(" ") + unit : "";
+    return "[" + fmt(lo) + ", " + fmt(hi) + "]" + u;
+  }
+
+ private:
+  std::string file_;
+};
+
+std::string dir_of(const std::string& path) {
+  const auto p = path.find_last_of('/');
+  return p == std::string::npos ? std::string() : path.substr(0, p + 1);
+}
+
+std::string slurp(const std::string& path, bool& ok) {
+  std::ifstream in(path);
+  ok = static_cast<bool>(in);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+}  // namespace
+
+ConfigResult parse_config(const std::string& text, const std::string& file, AppConfig& out) {
+  ConfigResult res;
+  AppConfig a;
+  a.source = file;
+  joint::JointConfig& c = a.joint;
+  Reader r(file);
+  try {
+    YAML::Node root;
+    try {
+      root = YAML::Load(text);
+    } catch (const YAML::ParserException& e) {
+      throw Error{file + ":" + std::to_string(e.mark.line + 1) + ": YAML syntax: " + e.msg};
+    }
+    r.keys(root, "",
+           {"joint",
+            "node_ids",
+            "period_s",
+            "motor",
+            "scheme",
+            "design",
+            "gains",
+            "filter",
+            "velocity_source",
+            "feedforward",
+            "disturbance_feedforward",
+            "limits",
+            "voltage_lsb_uV",
+            "hold_voltage_V",
+            "timeouts",
+            "heartbeat",
+            "e2e_max_delta",
+            "trajectory",
+            "lockstep",
+            "autostart"});
+    c.joint = static_cast<uint8_t>(r.integer(root, "", "joint", 1, 6, 1, true));
+    c.controller_node_id = protocol::controller_node_id(c.joint);
+    c.drive_node_id = protocol::drive_node_id(c.joint);
+    if (root["node_ids"]) {
+      const YAML::Node n = root["node_ids"];
+      r.keys(n, "node_ids", {"controller", "drive"});
+      c.controller_node_id = static_cast<uint8_t>(
+          r.integer(n, "node_ids", "controller", 1, 127, c.controller_node_id));
+      c.drive_node_id =
+          static_cast<uint8_t>(r.integer(n, "node_ids", "drive", 1, 127, c.drive_node_id));
+      if (c.drive_node_id == c.controller_node_id) {
+        r.fail(n, "node_ids", "controller and drive need different node ids");
+      }
+    }
+    const double period = r.number(root, "", "period_s", 1e-4, 0.1, "s", 0.001);
+    c.servo.period_s = period;
+
+    // Motor data (section 3 of the paper).
+    const YAML::Node m = root["motor"];
+    if (!m) r.fail(root, "motor", "missing (required: R_a_ohm, k_t_Nm_A, k_v_V_s_rad, ...)");
+    r.keys(m, "motor",
+           {"R_a_ohm", "k_t_Nm_A", "k_v_V_s_rad", "I_m_kg_m2", "k_r", "b_avg_kg_m2", "G_v",
+            "encoder_cpr"});
+    control::MotorData md;
+    md.R_a_ohm = r.required(m, "motor", "R_a_ohm", 1e-6, 1e6, "ohm");
+    md.k_t_Nm_A = r.required(m, "motor", "k_t_Nm_A", 1e-6, 1e4, "N m/A");
+    md.k_v_V_s_rad = r.required(m, "motor", "k_v_V_s_rad", 1e-6, 1e4, "V s/rad");
+    md.I_m_kg_m2 = r.required(m, "motor", "I_m_kg_m2", 1e-9, 1e3, "kg m^2");
+    md.k_r = r.required(m, "motor", "k_r", 1e-3, 1e4, "");
+    md.b_avg_kg_m2 = r.number(m, "motor", "b_avg_kg_m2", 0, 1e6, "kg m^2", 0.0);
+    md.G_v = r.number(m, "motor", "G_v", 1e-6, 1e6, "", 1.0);
+    c.k_r = md.k_r;
+    c.encoder_cpr = static_cast<uint32_t>(r.integer(m, "motor", "encoder_cpr", 4, 1 << 30, 4096));
+
+    const long scheme = r.integer(root, "", "scheme", 1, 3, 2, true);
+    control::DesignSpec spec;
+    spec.scheme = static_cast<control::Scheme>(scheme);  // enum values are the paper's 1, 2, 3
+    const bool has_design = static_cast<bool>(root["design"]);
+    const bool has_gains = static_cast<bool>(root["gains"]);
+    if (has_design == has_gains) {
+      r.fail(root, "design/gains",
+             "give exactly one of `design` (a spec for design_gains) or "
+             "`gains` (the gains themselves)");
+    }
+    if (has_design) {
+      const YAML::Node d = root["design"];
+      r.keys(d, "design", {"omega_n_rad_s", "zeta", "X_R", "T_P_s", "T_A_s"});
+      spec.omega_n_rad_s = r.number(d, "design", "omega_n_rad_s", 0, 1e4, "rad/s", 0.0);
+      spec.zeta = r.number(d, "design", "zeta", 0, 10, "", 0.0);
+      spec.X_R = r.number(d, "design", "X_R", 0, 1e12, "", 0.0);
+      spec.T_P_s = r.number(d, "design", "T_P_s", 0, 100, "s", 0.0);
+      spec.T_A_s = r.number(d, "design", "T_A_s", 0, 100, "s", 0.0);
+      const control::DesignResult dr = control::design_gains(md, spec);
+      if (!dr.ok()) {
+        std::ostringstream s;
+        s << "design_gains refused " << dr.field << " = " << dr.value << " (allowed (" << dr.lower
+          << ", " << (dr.upper == 0 ? std::string("inf") : fmt(dr.upper)) << ")"
+          << (*dr.why ? std::string("): ") + dr.why : std::string(")"));
+        r.fail(d, "design", s.str());
+      }
+      c.design = dr.design;
+    } else {
+      const YAML::Node g = root["gains"];
+      r.keys(g, "gains", {"K_P", "T_P_s", "K_V", "T_V_s", "K_A", "T_A_s"});
+      control::Design& d = c.design;
+      d.scheme = spec.scheme;
+      d.I_T_kg_m2 = md.I_m_kg_m2 + md.b_avg_kg_m2 / (md.k_r * md.k_r);
+      d.k_m = md.G_v / md.k_v_V_s_rad;
+      d.T_m_s = md.R_a_ohm * d.I_T_kg_m2 / (md.k_v_V_s_rad * md.k_t_Nm_A);
+      d.K_P = r.required(g, "gains", "K_P", 1e-9, 1e9, "");
+      d.k_TP = 1;
+      if (scheme == 1) {
+        d.T_P_s = r.required(g, "gains", "T_P_s", 1e-6, 100, "s");
+      } else {
+        d.K_V = r.required(g, "gains", "K_V", 1e-9, 1e9, "");
+        d.k_TV = 1;
+        if (scheme == 2) d.T_V_s = r.number(g, "gains", "T_V_s", 1e-6, 100, "s", d.T_m_s);
+        if (scheme == 3) {
+          d.K_A = r.required(g, "gains", "K_A", 1e-9, 1e9, "");
+          d.T_A_s = r.number(g, "gains", "T_A_s", 1e-6, 100, "s", d.T_m_s);
+          d.k_TA = 1;
+        }
+      }
+    }
+    if (root["filter"]) {
+      const YAML::Node f = root["filter"];
+      r.keys(f, "filter", {"omega_nf_rad_s", "zeta_f"});
+      const double wn = r.required(f, "filter", "omega_nf_rad_s", 1, 1e5, "rad/s");
+      const double z = r.number(f, "filter", "zeta_f", 0.1, 5, "", 0.7);
+      c.servo.svf = control::SvfDesign::from_bandwidth(wn, z);
+    } else if (scheme == 3) {
+      r.fail(root, "filter",
+             "missing (scheme 3 needs the state variable filter: omega_nf_rad_s, "
+             "zeta_f)");
+    }
+    const std::string vs =
+        r.choice(root, "", "velocity_source", {"measured", "filter"}, "measured");
+    c.servo.velocity =
+        vs == "filter" ? control::VelocitySource::kFilter : control::VelocitySource::kMeasured;
+    if (vs == "filter" && !root["filter"])
+      r.fail(root, "velocity_source", "'filter' needs `filter`");
+    c.servo.feedforward = r.boolean(root, "", "feedforward", true);
+
+    // Limits.
+    const YAML::Node l = root["limits"];
+    if (!l)
+      r.fail(root, "limits", "missing (required: q_min_rad, q_max_rad, qdot_max_rad_s, v_max_V)");
+    r.keys(l, "limits", {"q_min_rad", "q_max_rad", "qdot_max_rad_s", "v_max_V"});
+    c.limits.q_min_rad = r.required(l, "limits", "q_min_rad", -1e3, 1e3, "rad");
+    c.limits.q_max_rad = r.required(l, "limits", "q_max_rad", -1e3, 1e3, "rad");
+    if (!(c.limits.q_min_rad < c.limits.q_max_rad)) {
+      r.fail(l["q_max_rad"], "limits.q_max_rad", "must be above limits.q_min_rad");
+    }
+    c.limits.qdot_max_rad_s = r.required(l, "limits", "qdot_max_rad_s", 1e-6, 1e4, "rad/s");
+    c.voltage_lsb_uV = static_cast<uint32_t>(
+        r.integer(root, "", "voltage_lsb_uV", 1, 100000, protocol::kVoltageLsbDefault_uV));
+    const double bus_max = 32767.0 * c.voltage_lsb_uV * 1e-6;
+    c.servo.v_max_V = r.required(l, "limits", "v_max_V", 1e-3, std::min(bus_max, 1000.0), "V");
+    c.hold_voltage_V =
+        r.number(root, "", "hold_voltage_V", -c.servo.v_max_V, c.servo.v_max_V, "V", 0.0);
+
+    // Disturbance feedforward.
+    if (root["disturbance_feedforward"]) {
+      const YAML::Node d = root["disturbance_feedforward"];
+      r.keys(d, "disturbance_feedforward", {"table", "V_per_Nm"});
+      if (!d["table"]) r.fail(d, "disturbance_feedforward.table", "missing (a CSV file)");
+      std::string path = d["table"].as<std::string>();
+      if (!path.empty() && path[0] != '/') path = dir_of(file) + path;
+      bool ok = false;
+      const std::string t = slurp(path, ok);
+      if (!ok) r.fail(d["table"], "disturbance_feedforward.table", "cannot read " + path);
+      ConfigResult tr = parse_disturbance_table(t, path, period, a.disturbance_Nm);
+      if (!tr.ok) throw Error{tr.error};
+      a.disturbance_file = path;
+      // R_a / (k_t G_v): where d enters in Fig. 3; may be overridden.
+      c.servo.disturbance_V_per_Nm = r.number(d, "disturbance_feedforward", "V_per_Nm", -1e6, 1e6,
+                                              "V/(N m)", md.R_a_ohm / (md.k_t_Nm_A * md.G_v));
+    }
+
+    // Timeouts and heartbeats.
+    if (root["timeouts"]) {
+      const YAML::Node t = root["timeouts"];
+      r.keys(t, "timeouts",
+             {"feedback_missing_cycles", "drive_boot_cycles", "sdo_cycles", "start_cycles",
+              "enable_cycles", "drive_heartbeat_ms"});
+      c.feedback_missing_cycles = static_cast<uint32_t>(r.integer(
+          t, "timeouts", "feedback_missing_cycles", 1, 100000, c.feedback_missing_cycles));
+      c.drive_boot_timeout_cycles = static_cast<uint32_t>(
+          r.integer(t, "timeouts", "drive_boot_cycles", 1, 10000000, c.drive_boot_timeout_cycles));
+      c.sdo_timeout_cycles = static_cast<uint32_t>(
+          r.integer(t, "timeouts", "sdo_cycles", 1, 10000000, c.sdo_timeout_cycles));
+      c.start_timeout_cycles = static_cast<uint32_t>(
+          r.integer(t, "timeouts", "start_cycles", 1, 10000000, c.start_timeout_cycles));
+      c.enable_timeout_cycles = static_cast<uint32_t>(
+          r.integer(t, "timeouts", "enable_cycles", 1, 10000000, c.enable_timeout_cycles));
+      c.drive_heartbeat_timeout_ms =
+          static_cast<uint32_t>(r.integer(t, "timeouts", "drive_heartbeat_ms", 0, 60000, 0));
+    }
+    if (root["heartbeat"]) {
+      const YAML::Node h = root["heartbeat"];
+      r.keys(h, "heartbeat", {"period_ms", "drive_period_ms", "drive_consumer_ms"});
+      c.heartbeat_period_ms =
+          static_cast<uint16_t>(r.integer(h, "heartbeat", "period_ms", 0, 65535, 100));
+      c.drive_heartbeat_period_ms =
+          static_cast<uint16_t>(r.integer(h, "heartbeat", "drive_period_ms", 0, 65535, 100));
+      c.drive_consumer_time_ms =
+          static_cast<uint16_t>(r.integer(h, "heartbeat", "drive_consumer_ms", 0, 65535, 0));
+    }
+    c.feedback_max_delta = static_cast<uint8_t>(r.integer(root, "", "e2e_max_delta", 1, 14, 2));
+    c.autostart = r.boolean(root, "", "autostart", true);
+
+    // Trajectory, joint side.
+    const YAML::Node t = root["trajectory"];
+    if (!t) r.fail(root, "trajectory", "missing (required: type, q0_rad, q1_rad, duration_s)");
+    r.keys(t, "trajectory", {"type", "q0_rad", "q1_rad", "start_s", "duration_s", "cruise_rad_s"});
+    const std::string type = r.choice(t, "trajectory", "type", {"quintic", "trapezoid"}, nullptr);
+    c.trajectory.kind =
+        type == "quintic" ? joint::TrajectoryKind::kQuintic : joint::TrajectoryKind::kTrapezoid;
+    c.trajectory.q0_rad =
+        r.required(t, "trajectory", "q0_rad", c.limits.q_min_rad, c.limits.q_max_rad, "rad");
+    c.trajectory.q1_rad =
+        r.required(t, "trajectory", "q1_rad", c.limits.q_min_rad, c.limits.q_max_rad, "rad");
+    c.trajectory.t0_s = r.number(t, "trajectory", "start_s", 0, 1e6, "s", 0.0);
+    c.trajectory.duration_s = r.required(t, "trajectory", "duration_s", 1e-3, 1e6, "s");
+    if (c.trajectory.kind == joint::TrajectoryKind::kTrapezoid) {
+      const double dq = std::fabs(c.trajectory.q1_rad - c.trajectory.q0_rad);
+      const double T = c.trajectory.duration_s;
+      c.trajectory.cruise_rad_s =
+          r.required(t, "trajectory", "cruise_rad_s", 0, 1e4, "rad/s (in (|dq|/T, 2|dq|/T])");
+      if (dq > 0 &&
+          (!(c.trajectory.cruise_rad_s > dq / T) || c.trajectory.cruise_rad_s > 2 * dq / T)) {
+        r.fail(t["cruise_rad_s"], "trajectory.cruise_rad_s",
+               fmt(c.trajectory.cruise_rad_s) + " outside the allowed range (" + fmt(dq / T) +
+                   ", " + fmt(2 * dq / T) + "] rad/s (|q1 - q0|/T, 2|q1 - q0|/T]");
+      }
+    }
+    if (root["lockstep"]) {
+      const YAML::Node ls = root["lockstep"];
+      r.keys(ls, "lockstep", {"feedback_wait_ms", "sync_overflow"});
+      a.lockstep_feedback_wait_ms =
+          r.number(ls, "lockstep", "feedback_wait_ms", 1, 10000, "ms", 100.0);
+      a.sync_overflow = static_cast<int>(r.integer(ls, "lockstep", "sync_overflow", 2, 240, 240));
+    }
+    c.disturbance_Nm = a.disturbance_Nm.empty() ? nullptr : a.disturbance_Nm.data();
+    c.disturbance_count = a.disturbance_Nm.size();
+    // The library's own check (and the control core's): the last word on consistency.
+    joint::Joint<control::FloatScalars<double>> probe;
+    const joint::ConfigCheck chk = probe.init(c);
+    if (!chk.ok()) r.fail(root, chk.field, "refused by the joint application");
+  } catch (const Error& e) {
+    res.error = e.text;
+    return res;
+  } catch (const YAML::Exception& e) {
+    res.error = file + ":" + std::to_string(e.mark.line + 1) + ": " + e.msg;
+    return res;
+  }
+  out = std::move(a);
+  // The table moved with the struct: point the joint at the copy it owns now.
+  out.joint.disturbance_Nm = out.disturbance_Nm.empty() ? nullptr : out.disturbance_Nm.data();
+  res.ok = true;
+  return res;
+}
+
+ConfigResult load_config(const std::string& path, AppConfig& out) {
+  bool ok = false;
+  const std::string text = slurp(path, ok);
+  if (!ok) return {false, path + ": cannot read the file"};
+  return parse_config(text, path, out);
+}
+
+ConfigResult parse_disturbance_table(const std::string& text, const std::string& file,
+                                     double period_s, std::vector<double>& out) {
+  std::vector<double> v;
+  std::istringstream in(text);
+  std::string line;
+  int n = 0;
+  bool header = false;
+  auto err = [&](const std::string& field, const std::string& what) {
+    return ConfigResult{false, file + ":" + std::to_string(n) + ": " + field + ": " + what};
+  };
+  while (std::getline(in, line)) {
+    ++n;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty() || line[0] == '#') continue;
+    if (!header) {
+      if (line != "t_s,d_Nm") return err("header", "'" + line + "' must be exactly t_s,d_Nm");
+      header = true;
+      continue;
+    }
+    const auto comma = line.find(',');
+    if (comma == std::string::npos || line.find(',', comma + 1) != std::string::npos) {
+      return err("row", "'" + line + "' must be two numbers: t_s,d_Nm");
+    }
+    char* end = nullptr;
+    const std::string ts = line.substr(0, comma), ds = line.substr(comma + 1);
+    const double t = std::strtod(ts.c_str(), &end);
+    if (ts.empty() || *end != '\0' || !std::isfinite(t))
+      return err("t_s", "'" + ts + "' is not a number");
+    const double d = std::strtod(ds.c_str(), &end);
+    if (ds.empty() || *end != '\0' || !std::isfinite(d))
+      return err("d_Nm", "'" + ds + "' is not a finite number");
+    const double expect = static_cast<double>(v.size()) * period_s;
+    if (std::fabs(t - expect) > 1e-6 * period_s + 1e-12 * std::fabs(expect)) {
+      return err("t_s", fmt(t) + " must be row index x period = " + fmt(expect) +
+                            " s (one row per control cycle of " + fmt(period_s) + " s)");
+    }
+    if (std::fabs(d) > 1e4)
+      return err("d_Nm", fmt(d) + " outside the allowed range [-10000, 10000] N m");
+    if (v.size() >= 100000000) return err("row", "more than 1e8 rows");
+    v.push_back(d);
+  }
+  if (!header) return ConfigResult{false, file + ":1: header: missing (t_s,d_Nm)"};
+  if (v.empty()) return ConfigResult{false, file + ":" + std::to_string(n) + ": row: no data rows"};
+  out = std::move(v);
+  return {true, ""};
+}
+
+}  // namespace dservo::app

@@ -1,0 +1,237 @@
+// dservo-fw against the stand-in drive, each its own process on the loopback bus (broker
+// dservo-canbus). Counts frames and compares files; no wall-clock timing assertions.
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <fstream>
+#include <map>
+#include <regex>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+extern char** environ;
+
+namespace {
+
+struct Child {
+  pid_t pid = -1;
+};
+
+Child spawn(const std::vector<std::string>& args, const std::string& out_path) {
+  std::vector<char*> argv;
+  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  Child c;
+  EXPECT_EQ(posix_spawn(&c.pid, argv[0], &fa, nullptr, argv.data(), environ), 0) << args[0];
+  posix_spawn_file_actions_destroy(&fa);
+  return c;
+}
+
+int wait_exit(const Child& c) {
+  int status = 0;
+  if (waitpid(c.pid, &status, 0) != c.pid) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// Flat numeric fields of the summary JSON ("key": number), nested keys as "outer.inner".
+std::map<std::string, double> json_numbers(const std::string& text) {
+  std::map<std::string, double> out;
+  std::regex outer("\"([a-z_]+)\": \\{([^}]*)\\}");
+  std::regex kv("\"([A-Za-z_]+)\": (-?[0-9.eE+-]+)");
+  for (auto it = std::sregex_iterator(text.begin(), text.end(), outer);
+       it != std::sregex_iterator(); ++it) {
+    const std::string inner = (*it)[2];
+    for (auto j = std::sregex_iterator(inner.begin(), inner.end(), kv); j != std::sregex_iterator();
+         ++j) {
+      out[(*it)[1].str() + "." + (*j)[1].str()] = std::stod((*j)[2]);
+    }
+  }
+  for (auto j = std::sregex_iterator(text.begin(), text.end(), kv); j != std::sregex_iterator();
+       ++j) {
+    if (!out.count((*j)[1])) out[(*j)[1]] = std::stod((*j)[2]);
+  }
+  return out;
+}
+
+std::map<std::string, double> result_line(const std::string& text) {
+  std::map<std::string, double> out;
+  const auto p = text.find("RESULT ");
+  if (p == std::string::npos) return out;
+  std::istringstream words(text.substr(p + 7, text.find('\n', p) - p - 7));
+  std::string w;
+  while (words >> w) {
+    const auto eq = w.find('=');
+    if (eq != std::string::npos) out[w.substr(0, eq)] = std::stod(w.substr(eq + 1));
+  }
+  return out;
+}
+
+class JointFwProcesses : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    name_ = "jfw" + std::to_string(getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name();
+    if (name_.size() > 60) name_.resize(60);
+    dir_ = ::testing::TempDir() + name_;
+    mkdir(dir_.c_str(), 0755);
+  }
+  void TearDown() override {
+    if (broker_.pid > 0) {
+      kill(broker_.pid, SIGTERM);
+      wait_exit(broker_);
+    }
+  }
+  void start_broker(const std::vector<std::string>& faults = {}) {
+    std::vector<std::string> args{DSERVO_CANBUS_EXE, name_, "--die-with-parent", "--seed", "7"};
+    for (const auto& f : faults) {
+      args.push_back("--fault");
+      args.push_back(f);
+    }
+    broker_ = spawn(args, dir_ + "/broker.log");
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  std::string bus() const { return "loopback:" + name_ + "?wait_ms=3000"; }
+
+  struct Run {
+    std::map<std::string, double> fw, drive;
+    std::string telemetry;
+    int fw_rc = -1, drive_rc = -1;
+  };
+  // The drive waits for the controller, runs `cycles` cycles and exits; then the firmware is
+  // stopped with SIGTERM (it disables the drive and writes its summary).
+  Run run(const std::string& config, const std::string& mode, long cycles, const std::string& tag) {
+    Run r;
+    const std::string tel = dir_ + "/" + tag + ".csv", sum = dir_ + "/" + tag + ".json";
+    Child drive =
+        spawn({STANDIN_DRIVE_EXE, "--bus", bus(), "--mode", mode, "--cycles",
+               std::to_string(cycles), "--wait-ms", "50", "--rpdo-timeout-cycles", "100000"},
+              dir_ + "/" + tag + "-drive.log");
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    Child fw = spawn({DSERVO_FW_EXE, "--config", config, "--bus", bus(), "--mode", mode,
+                      "--telemetry", tel, "--summary", sum},
+                     dir_ + "/" + tag + "-fw.log");
+    r.drive_rc = wait_exit(drive);
+    kill(fw.pid, SIGTERM);
+    r.fw_rc = wait_exit(fw);
+    r.fw = json_numbers(slurp(sum));
+    r.drive = result_line(slurp(dir_ + "/" + tag + "-drive.log"));
+    r.telemetry = slurp(tel);
+    EXPECT_EQ(r.fw_rc, 0) << slurp(dir_ + "/" + tag + "-fw.log");
+    EXPECT_EQ(r.drive_rc, 0) << slurp(dir_ + "/" + tag + "-drive.log");
+    return r;
+  }
+  // A config variant written next to the example (same folder: relative table paths hold).
+  std::string config_with(const std::string& from, const std::string& extra) {
+    const std::string path = dir_ + "/cfg.yaml";
+    std::string text = slurp(std::string(DSERVO_FW_EXAMPLES) + "/" + from);
+    std::ofstream(path) << text << extra;
+    return path;
+  }
+
+  std::string name_, dir_;
+  Child broker_;
+};
+
+TEST_F(JointFwProcesses, LockstepRunTracksAndIsBitIdenticalTwice) {
+  start_broker();
+  const std::string cfg = std::string(DSERVO_FW_EXAMPLES) + "/joint1.yaml";
+  const Run a = run(cfg, "lockstep", 1800, "a");
+  const Run b = run(cfg, "lockstep", 1800, "b");
+  ASSERT_FALSE(a.telemetry.empty());
+  EXPECT_EQ(a.telemetry, b.telemetry);  // byte for byte
+  EXPECT_EQ(a.fw.at("faults"), 0);
+  EXPECT_EQ(a.fw.at("allocations_after_start"), 0);
+  EXPECT_EQ(b.fw.at("allocations_after_start"), 0);
+  EXPECT_GT(a.fw.at("running_cycles"), 1200);
+  EXPECT_LT(a.fw.at("max_abs_error_rad"), 5e-3);
+  EXPECT_LT(std::abs(a.fw.at("final_error_rad")), 1e-4);
+  EXPECT_NEAR(a.drive.at("q_final_rad"), 0.5, 1e-3);
+  EXPECT_EQ(a.fw.at("frames_rejected.total"), 0);
+  EXPECT_EQ(a.drive.at("rpdo1_lost"), 0);
+}
+
+TEST_F(JointFwProcesses, InjectedFaultsOnTheFeedbackAreEachCountedByTheFirmware) {
+  // One kind per run, on the drive's TPDO1 (0x181) only; e2e_max_delta 14 so that even
+  // consecutive losses count one by one.
+  const std::string cfg = config_with("joint1.yaml", "e2e_max_delta: 14\n");
+  struct Case {
+    const char* rule;
+    const char* kind;
+  };
+  for (const Case& c : {Case{"drop:rate=0.02,id=0x181,mask=0x7ff", "drop"},
+                        Case{"corrupt:rate=0.02,id=0x181,mask=0x7ff", "corrupt"},
+                        Case{"duplicate:rate=0.02,id=0x181,mask=0x7ff", "duplicate"}}) {
+    SCOPED_TRACE(c.kind);
+    start_broker({c.rule});
+    const Run r = run(cfg, "lockstep", 1500, c.kind);
+    kill(broker_.pid, SIGTERM);
+    wait_exit(broker_);
+    broker_.pid = -1;
+    const std::string log = slurp(dir_ + "/broker.log");
+    std::smatch m;
+    ASSERT_TRUE(std::regex_search(log, m, std::regex(std::string(c.kind) + "=([0-9]+)"))) << log;
+    const double injected = std::stod(m[1]);
+    EXPECT_GT(injected, 5);
+    if (std::string(c.kind) == "drop") {
+      EXPECT_EQ(r.fw.at("feedback.lost_frames"), injected);
+    } else if (std::string(c.kind) == "corrupt") {
+      EXPECT_EQ(r.fw.at("frames_rejected.wrong_crc"), injected);
+      EXPECT_EQ(r.fw.at("feedback.lost_frames"), injected);  // the next good frame skips one
+    } else {
+      EXPECT_EQ(r.fw.at("frames_rejected.repeated"), injected);
+    }
+    EXPECT_EQ(r.fw.at("faults"), 0);  // isolated faults: the watchdog needs 5 in a row
+    EXPECT_EQ(r.fw.at("allocations_after_start"), 0);
+  }
+}
+
+TEST_F(JointFwProcesses, RealtimeOneKilohertzForTenSecondsLosesNoFrame) {
+  start_broker();
+  const std::string cfg = std::string(DSERVO_FW_EXAMPLES) + "/joint1-realtime.yaml";
+  const Run r = run(cfg, "realtime", 10000, "rt");
+  ASSERT_EQ(r.drive.at("cycles"), 10000);
+  // Every feedback frame the drive sent reached the firmware's checker, in sequence.
+  const double received = r.fw.at("feedback.ok") + r.fw.at("feedback.ok_some_lost") +
+                          r.fw.at("feedback.initial") + r.fw.at("frames_rejected.total");
+  EXPECT_EQ(received, r.drive.at("tpdo1_sent"));
+  EXPECT_EQ(r.fw.at("feedback.lost_frames"), 0);
+  EXPECT_EQ(r.fw.at("frames_rejected.total"), 0);
+  // ... and every command reached the drive in sequence.
+  EXPECT_EQ(r.drive.at("rpdo1_lost"), 0);
+  EXPECT_EQ(r.drive.at("rpdo1_wrong_crc"), 0);
+  EXPECT_EQ(r.drive.at("rpdo1_wrong_sequence"), 0);
+  EXPECT_GT(r.drive.at("rpdo1_ok"), 9000);
+  EXPECT_EQ(r.fw.at("allocations_after_start"), 0);
+  EXPECT_NEAR(r.drive.at("q_final_rad"), 0.5, 5e-3);
+  std::printf("realtime: deadline_misses=%g drive_overruns=%g max_abs_error_rad=%g\n",
+              r.fw.at("deadline_misses"), r.drive.at("overruns"), r.fw.at("max_abs_error_rad"));
+}
+
+TEST_F(JointFwProcesses, BadConfigExitsWithStatusTwoNamingFileLineAndField) {
+  const std::string cfg = config_with("joint1.yaml", "bogus_key: 1\n");
+  Child fw = spawn({DSERVO_FW_EXE, "--config", cfg, "--bus", "loopback:none"}, dir_ + "/bad.log");
+  EXPECT_EQ(wait_exit(fw), 2);
+  const std::string log = slurp(dir_ + "/bad.log");
+  EXPECT_NE(log.find("cfg.yaml:"), std::string::npos) << log;
+  EXPECT_NE(log.find("bogus_key: unknown key"), std::string::npos) << log;
+}
+
+}  // namespace
