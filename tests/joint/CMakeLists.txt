@@ -3,3 +3,8 @@ dservo_add_test(dservo_joint_tests unit
   SOURCES joint_test.cpp alloc_counter.cpp
   LIBS dservo_joint)
 target_compile_features(dservo_joint_tests PRIVATE cxx_std_20)
+if(TARGET dservo_fw_config)
+  dservo_add_test(dservo_fw_config_tests unit
+    SOURCES config_test.cpp
+    LIBS dservo_fw_config)
+endif()

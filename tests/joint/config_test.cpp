@@ -1,0 +1,123 @@
+// dservo-fw's configuration reader: every kind of error names file, line, field and range.
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "config.hpp"
+
+namespace dservo::app {
+namespace {
+
+const char* kGood = R"(joint: 1
+motor: {R_a_ohm: 10, k_t_Nm_A: 2, k_v_V_s_rad: 2, I_m_kg_m2: 0.01, k_r: 100, b_avg_kg_m2: 50}
+scheme: 2
+design: {omega_n_rad_s: 10, zeta: 0.8}
+limits: {q_min_rad: -1, q_max_rad: 1, qdot_max_rad_s: 5, v_max_V: 500}
+voltage_lsb_uV: 20000
+trajectory:
+  type: quintic
+  q0_rad: 0
+  q1_rad: 0.5
+  duration_s: 1
+)";
+
+std::string error_of(const std::string& text) {
+  AppConfig c;
+  const ConfigResult r = parse_config(text, "j.yaml", c);
+  EXPECT_FALSE(r.ok);
+  return r.error;
+}
+
+TEST(FwConfig, GoodFileGivesTheDesignedGains) {
+  AppConfig c;
+  const ConfigResult r = parse_config(kGood, "j.yaml", c);
+  ASSERT_TRUE(r.ok) << r.error;
+  EXPECT_EQ(c.joint.controller_node_id, 0x41);
+  EXPECT_EQ(c.joint.drive_node_id, 1);
+  EXPECT_NEAR(c.joint.design.K_V, 32, 1e-9);  // (15): 2 zeta omega_n / k_m
+  EXPECT_NEAR(c.joint.design.K_P, 6.25, 1e-9);
+  EXPECT_EQ(c.joint.voltage_lsb_uV, 20000u);
+}
+
+TEST(FwConfig, UnknownKeyNamesLineAndAllowedKeys) {
+  const std::string e = error_of(std::string(kGood) + "speed: 3\n");
+  EXPECT_EQ(e.rfind("j.yaml:12: speed: unknown key (allowed: ", 0), 0u) << e;
+}
+
+TEST(FwConfig, OutOfRangeNamesLineFieldAndRange) {
+  std::string t = kGood;
+  t.replace(t.find("v_max_V: 500"), 12, "v_max_V: 900");  // beyond +-655.34 V at 20 mV
+  const std::string e = error_of(t);
+  EXPECT_NE(e.find("j.yaml:5: limits.v_max_V: 900 outside the allowed range [0.001, 655.34] V"),
+            std::string::npos)
+      << e;
+}
+
+TEST(FwConfig, WrongTypeAndMissingFieldAreNamed) {
+  std::string t = kGood;
+  t.replace(t.find("k_r: 100"), 8, "k_r: many");
+  EXPECT_NE(error_of(t).find("j.yaml:2: motor.k_r: 'many' is not a number"), std::string::npos)
+      << error_of(t);
+  t = kGood;
+  t.replace(t.find("  duration_s: 1\n"), 16, "");
+  EXPECT_NE(error_of(t).find("trajectory.duration_s: missing (required, [0.001, 1e+06] s)"),
+            std::string::npos)
+      << error_of(t);
+}
+
+TEST(FwConfig, BadChoiceAndDesignRefusalAreNamed) {
+  std::string t = kGood;
+  t.replace(t.find("type: quintic"), 13, "type: cubic");
+  EXPECT_NE(error_of(t).find("j.yaml:8: trajectory.type: 'cubic' is not one of quintic, trapezoid"),
+            std::string::npos)
+      << error_of(t);
+  t = kGood;
+  t.replace(t.find("scheme: 2"), 9, "scheme: 4");
+  EXPECT_NE(error_of(t).find("j.yaml:3: scheme: 4 outside the allowed range [1, 3]"),
+            std::string::npos);
+  t = kGood;
+  t.replace(t.find("scheme: 2"), 9, "scheme: 3");  // scheme 3 without X_R: design_gains refuses
+  EXPECT_NE(error_of(t).find("j.yaml:4: design: design_gains refused X_R = 0 (allowed (200, inf))"),
+            std::string::npos)
+      << error_of(t);
+}
+
+TEST(FwConfig, TrapezoidCruiseSpeedRangeIsChecked) {
+  std::string t = kGood;
+  t.replace(t.find("type: quintic"), 13, "type: trapezoid\n  cruise_rad_s: 2");
+  EXPECT_NE(error_of(t).find("trajectory.cruise_rad_s: 2 outside the allowed range (0.5, 1] rad/s"),
+            std::string::npos)
+      << error_of(t);
+}
+
+TEST(FwConfig, YamlSyntaxErrorNamesTheLine) {
+  EXPECT_EQ(error_of("joint: 1\nmotor: {R_a_ohm: 10\n").rfind("j.yaml:", 0), 0u);
+}
+
+TEST(DisturbanceTable, ParsesOneRowPerCycle) {
+  std::vector<double> d;
+  const ConfigResult r = parse_disturbance_table(
+      "# made by a planner\nt_s,d_Nm\n0,0.5\n0.001,-1.25\n0.002,3\n", "d.csv", 0.001, d);
+  ASSERT_TRUE(r.ok) << r.error;
+  ASSERT_EQ(d.size(), 3u);
+  EXPECT_EQ(d[1], -1.25);
+}
+
+TEST(DisturbanceTable, RefusesEachKindOfBadInputNamingTheLine) {
+  std::vector<double> d;
+  auto err = [&](const std::string& text) {
+    const ConfigResult r = parse_disturbance_table(text, "d.csv", 0.001, d);
+    EXPECT_FALSE(r.ok);
+    return r.error;
+  };
+  EXPECT_EQ(err("time,torque\n0,1\n").rfind("d.csv:1: header:", 0), 0u);
+  EXPECT_EQ(err("t_s,d_Nm\n0,1\n0.002,1\n").rfind("d.csv:3: t_s: 0.002 must be row index", 0), 0u);
+  EXPECT_EQ(err("t_s,d_Nm\n0,nan\n").rfind("d.csv:2: d_Nm:", 0), 0u);
+  EXPECT_EQ(err("t_s,d_Nm\n0,1,2\n").rfind("d.csv:2: row:", 0), 0u);
+  EXPECT_EQ(err("t_s,d_Nm\n0,20000\n").rfind("d.csv:2: d_Nm: 20000 outside", 0), 0u);
+  EXPECT_EQ(err("t_s,d_Nm\n").rfind("d.csv:1: row: no data rows", 0), 0u);
+  EXPECT_TRUE(d.empty());  // nothing written on failure
+}
+
+}  // namespace
+}  // namespace dservo::app
