@@ -26,10 +26,22 @@ target_link_libraries(dservo_sim_nomalloc PUBLIC Eigen3::Eigen PRIVATE yaml-cpp 
 # Directory of the shipped model files, for tests and tools.
 set(DSERVO_SIM_MODELS_DIR ${CMAKE_CURRENT_SOURCE_DIR}/models CACHE INTERNAL "")
 
-add_library(dservo_sim_cli STATIC app/cmd_dynamics.cpp app/cmd_drives.cpp app/cli_common.cpp)
+# The emulated CiA 402 drive amplifiers (one DriveNode per joint): pure protocol logic, no I/O.
+add_library(dservo_sim_drive STATIC drive/src/drive_node.cpp)
+target_include_directories(dservo_sim_drive PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/drive/include)
+target_link_libraries(dservo_sim_drive PUBLIC dservo_protocol PRIVATE dservo_warnings)
+
+# The bus process (`dservo-sim run`): plant + drives + hal bus, lockstep or real time.
+add_library(dservo_sim_bus STATIC drive/src/bus_run.cpp drive/src/run_outputs.cpp)
+target_include_directories(dservo_sim_bus PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/drive/include)
+target_link_libraries(dservo_sim_bus PUBLIC dservo_sim dservo_sim_drive dservo_hal
+                      PRIVATE fmt::fmt nlohmann_json::nlohmann_json dservo_warnings)
+
+add_library(dservo_sim_cli STATIC app/cmd_dynamics.cpp app/cmd_drives.cpp app/cmd_run.cpp
+            app/cli_common.cpp)
 target_include_directories(dservo_sim_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/app)
-target_link_libraries(dservo_sim_cli PUBLIC dservo_sim CLI11::CLI11 nlohmann_json::nlohmann_json
-                      fmt::fmt PRIVATE dservo_warnings)
+target_link_libraries(dservo_sim_cli PUBLIC dservo_sim dservo_sim_bus CLI11::CLI11
+                      nlohmann_json::nlohmann_json fmt::fmt PRIVATE dservo_warnings)
 
 add_executable(dservo-sim app/main.cpp)
 target_link_libraries(dservo-sim PRIVATE dservo_sim_cli dservo_warnings)

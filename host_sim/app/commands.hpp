@@ -14,5 +14,7 @@ using Runner = std::function<int()>;
 Runner add_dynamics_command(CLI::App& app);
 /// `drives`: per-joint motor data for gain design (R_a, k_t, k_v, G_v, I_m, k_r, b̄, I_T, T_m).
 Runner add_drives_command(CLI::App& app);
+/// `run`: the plant on a CAN bus, one emulated CiA 402 drive per driven joint.
+Runner add_run_command(CLI::App& app);
 
 }  // namespace dservo::sim::cli

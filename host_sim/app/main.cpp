@@ -1,6 +1,7 @@
 // dservo-sim: the plant simulator's command-line front end.
 //   dservo-sim dynamics --model FILE --q ... --qd ... --qdd ... [--json] [--rotors]
 //   dservo-sim drives   --model FILE [--json] [--grid N]
+//   dservo-sim run      --model FILE --bus SPEC --joints 1,2 --duration-s S [...]
 // Exit status: 0 success, 2 bad input (command line or model file), 1 anything else.
 #include <CLI/CLI.hpp>
 #include <exception>
@@ -26,6 +27,10 @@ int main(int argc, char** argv) {
   {
     auto run = dservo::sim::cli::add_drives_command(app);
     add("drives", std::move(run));
+  }
+  {
+    auto run = dservo::sim::cli::add_run_command(app);
+    add("run", std::move(run));
   }
 
   try {

@@ -1,7 +1,10 @@
 #include "dservo/sim/plant.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+
+#include <Eigen/Cholesky>
 
 #include "dservo/sim/integrator.hpp"
 
@@ -47,6 +50,9 @@ Plant::Plant(ArmModel model, PlantConfig config)
 void Plant::reset(const JointVector& q_rad, const JointVector& qd_rad_s) {
   q_rad_ = q_rad;
   qd_rad_s_ = qd_rad_s;
+  for (int i = 0; i < n_; ++i) {
+    if ((locked_mask_ >> i) & 1u) qd_rad_s_[i] = 0.0;  // a held joint does not move
+  }
   time_s_ = 0.0;
   apply_limits();
   sample(0.0);
@@ -84,11 +90,50 @@ void Plant::electrical(const JointVector& qd_rad_s, Electrical& e) const {
   }
 }
 
+void Plant::set_locked_joints(std::uint32_t mask) {
+  const std::uint32_t all = (1u << static_cast<unsigned>(n_)) - 1u;
+  locked_mask_ = mask & all;
+  for (int i = 0; i < n_; ++i) {
+    if ((locked_mask_ >> i) & 1u) qd_rad_s_[i] = 0.0;
+  }
+  sample(0.0);
+}
+
+void Plant::solve_acceleration(const JointVector& q_rad, const JointVector& qd_rad_s,
+                               const JointVector& tau_Nm, JointVector& qdd_rad_s2) const {
+  if (locked_mask_ == 0u) {
+    dyn_.forward_dynamics(q_rad, qd_rad_s, tau_Nm, qdd_rad_s2);
+    return;
+  }
+  JointMatrix B;
+  JointVector c_qd(n_), g(n_);
+  dyn_.terms(q_rad, qd_rad_s, B, c_qd, g);
+  // Gather the driven joints' rows and columns; the held joints' q̈ is zero, so their columns
+  // drop out of the driven rows.
+  std::array<int, kMaxJoints> driven{};
+  int nd = 0;
+  for (int i = 0; i < n_; ++i) {
+    if (((locked_mask_ >> i) & 1u) == 0u) driven[static_cast<std::size_t>(nd++)] = i;
+  }
+  qdd_rad_s2 = JointVector::Zero(n_);
+  if (nd == 0) return;
+  JointMatrix Bdd(nd, nd);
+  JointVector rhs(nd);
+  for (int r = 0; r < nd; ++r) {
+    const int i = driven[static_cast<std::size_t>(r)];
+    rhs[r] = tau_Nm[i] - c_qd[i] - g[i];
+    for (int c = 0; c < nd; ++c) Bdd(r, c) = B(i, driven[static_cast<std::size_t>(c)]);
+  }
+  Eigen::LLT<JointMatrix> llt(Bdd);  // a principal submatrix of a positive definite B
+  const JointVector x = llt.solve(rhs);
+  for (int r = 0; r < nd; ++r) qdd_rad_s2[driven[static_cast<std::size_t>(r)]] = x[r];
+}
+
 void Plant::acceleration(const JointVector& q_rad, const JointVector& qd_rad_s,
                          JointVector& qdd_rad_s2) const {
   Electrical e;
   electrical(qd_rad_s, e);
-  dyn_.forward_dynamics(q_rad, qd_rad_s, e.tau_joint_Nm, qdd_rad_s2);
+  solve_acceleration(q_rad, qd_rad_s, e.tau_joint_Nm, qdd_rad_s2);
 }
 
 void Plant::apply_limits() {
@@ -173,7 +218,7 @@ void Plant::sample(double period_s) {
   t.time_s = time_s_;
   t.q_rad = q_rad_;
   t.qd_rad_s = qd_rad_s_;
-  dyn_.forward_dynamics(q_rad_, qd_rad_s_, e.tau_joint_Nm, t.qdd_rad_s2);
+  solve_acceleration(q_rad_, qd_rad_s_, e.tau_joint_Nm, t.qdd_rad_s2);
   t.q_motor_rad.resize(n_);
   t.qd_motor_rad_s.resize(n_);
   for (int i = 0; i < n_; ++i) {

@@ -71,7 +71,16 @@ class Plant {
   /// Payload change at a given time, applied at the first sub-step boundary at or after it.
   void schedule_payload_change(double time_s, const Payload& payload);
 
-  /// q̈ at (q, q̇) with the held voltages (for tests and analysis).
+  /// Joints held by their brakes (bit i = joint i + 1): a held joint keeps its present angle,
+  /// q̇_h = q̈_h = 0 from now on, whatever its motor does (the brake takes the torque). The
+  /// other joints d move with the held ones fixed: B_dd q̈_d = τ_d − (C q̇ + g)_d, the rows
+  /// and columns of (1) of the driven joints (the held joints' rows are the brake torques).
+  /// Bits at or above dof() are ignored. 0 (the default) is the free arm, bit for bit the
+  /// same as before the call. Locking all joints freezes the arm.
+  void set_locked_joints(std::uint32_t mask);
+  std::uint32_t locked_joints() const { return locked_mask_; }
+
+  /// q̈ at (q, q̇) with the held voltages (for tests and analysis); held joints give 0.
   void acceleration(const JointVector& q_rad, const JointVector& qd_rad_s,
                     JointVector& qdd_rad_s2) const;
 
@@ -80,6 +89,10 @@ class Plant {
     JointVector v_a_V, current_A, tau_joint_Nm;
   };
   void electrical(const JointVector& qd_rad_s, Electrical& e) const;
+  // q̈ for the joint torques tau: the full forward dynamics, or the reduced one with held
+  // joints (see set_locked_joints). No heap allocation.
+  void solve_acceleration(const JointVector& q_rad, const JointVector& qd_rad_s,
+                          const JointVector& tau_Nm, JointVector& qdd_rad_s2) const;
   void sample(double period_s);
   void apply_limits();
 
@@ -89,6 +102,7 @@ class Plant {
   Dynamics dyn_;
   JointVector b_bar_;
   JointVector q_rad_, qd_rad_s_, v_c_V_;
+  std::uint32_t locked_mask_ = 0;
   double time_s_ = 0.0;
   bool pending_payload_ = false;
   double payload_time_s_ = 0.0;

@@ -1,0 +1,203 @@
+// One emulated CiA 402 drive amplifier on the CAN bus: the drive of joint j (node j) as the
+// joint controller (node 0x40 + j) sees it, speaking exactly firmware/protocol.
+//
+// What it does (README "dservo-sim run"):
+//  - NMT slave: boot-up on boot(), Start / Stop / Pre-operational / Reset node / Reset
+//    communication; PDOs (RPDO1 in, TPDO1/TPDO2 out) only in Operational; SDO and EMCY in
+//    Pre-operational and Operational.
+//  - SDO server (`sdo::serve`) on its own object dictionary; the drive reads its parameters
+//    from there every cycle (mode 0x6060, voltage limit 0x2011, voltage resolution 0x2012,
+//    heartbeat times 0x1016/0x1017, quick stop option 0x605A, torque data 0x6072/0x6076) and
+//    writes its live values there (statusword, position, velocity, current, error code).
+//  - Heartbeat producer (0x1017) and consumer of its controller (0x1016 sub 1): a lost
+//    controller heartbeat faults the drive and sends EMCY 0x8130.
+//  - CiA 402 state machine (`cia402::drive_step`) from the controlword of the last accepted
+//    RPDO1; the setpoint is accepted only if the E2E check delivers it and
+//    `setpoint_matches_mode(kind, 0x6060)` holds. A rejected frame is counted by reason and
+//    never acted on; an E2E failure is reported by EMCY 0x8200 (E2E status in byte 3), at
+//    most one per cycle.
+//  - Output voltage v_c: non-zero only in Operation enabled, clamped to |0x2011| (which sets
+//    the internal-limit bit 11 of the statusword and bit 7 of TPDO1 byte 1).
+//  - TPDO1 each SYNC (position in encoder counts from the plant, velocity scaled to 1/64
+//    count/ms, condensed state); TPDO2 whenever statusword / mode display / error code change
+//    and once after NMT Start.
+//
+// Time base: the cycle number. Every time the drive needs (heartbeat producer and consumer) is
+// now_us = cycle * period_us, so a lockstep run does not depend on the wall clock.
+//
+// Cycle contract (the bus process calls, per cycle k):
+//   on_sync(k, sensors)   at the SYNC of cycle k: heartbeat, TPDO1 (sensors at t_k), TPDO2
+//   on_frame(f, k)        for every frame addressed to the drive, in bus order
+//   end_cycle(k)          when the cycle's commands are in: steps the CiA 402 machine with the
+//                         controlword of this cycle's command and returns the v_c to hold over
+//                         [t_k, t_k+1]
+// After each call the frames to send are in outputs() (in order); the caller sends them and
+// calls clear_outputs(). Nothing here does I/O, allocates, or throws.
+//
+// Stale commands: a cycle in which no deliverable RPDO1 arrived keeps the last accepted
+// setpoint for at most `hold_stale_cycles` cycles (a real drive's RPDO buffer), then applies
+// 0 V; after `rpdo_timeout_cycles` consecutive stale cycles in Operation enabled the drive
+// faults with EMCY 0x8250 (RPDO timeout).
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+
+#include "dservo/protocol/cia402.hpp"
+#include "dservo/protocol/cyclic.hpp"
+#include "dservo/protocol/e2e.hpp"
+#include "dservo/protocol/emcy.hpp"
+#include "dservo/protocol/frame.hpp"
+#include "dservo/protocol/nmt.hpp"
+#include "dservo/protocol/object_dictionary.hpp"
+
+namespace dservo::sim {
+
+/// The motor data the drive needs for scaling and for its torque mode (from the model file).
+struct DriveMotorData {
+  std::int64_t encoder_cpr = 4096;  ///< counts per motor revolution (0x608F sub 1)
+  double R_a_ohm = 1.0;             ///< armature resistance (torque mode: v = R_a i + k_v ω)
+  double k_t_Nm_A = 1.0;            ///< torque constant
+  double k_v_V_s_rad = 1.0;         ///< back-EMF constant
+  double G_v = 1.0;                 ///< amplifier gain v_a = G_v v_c
+};
+
+struct DriveNodeConfig {
+  std::uint8_t joint = 1;          ///< 1..6: node id j, controller 0x40 + j
+  std::uint32_t period_us = 1000;  ///< cycle period (time base of heartbeats), > 0
+  DriveMotorData motor{};
+  std::uint32_t hold_stale_cycles = 1;     ///< stale cycles the last setpoint is held, then 0 V
+  std::uint32_t rpdo_timeout_cycles = 20;  ///< stale cycles in Operation enabled -> fault 0x8250
+};
+
+/// What the plant's sensors give the drive at the SYNC instant t_k.
+struct DriveSensors {
+  std::int64_t encoder_counts = 0;    ///< motor side, multi-turn (saturated to int32 on the bus)
+  double motor_velocity_rad_s = 0.0;  ///< as configured in the model (tacho or encoder)
+  double current_A = 0.0;
+};
+
+/// Frames rejected by the drive, by reason; saturating counters.
+struct DriveRejects {
+  std::uint32_t e2e_initial = 0;         ///< first RPDO1 after (re)start: synchronises, not used
+  std::uint32_t e2e_repeated = 0;        ///< same alive counter (duplicate / replay)
+  std::uint32_t e2e_wrong_sequence = 0;  ///< counter jump > max_delta or 15
+  std::uint32_t e2e_wrong_crc = 0;       ///< corruption or a frame for another Data ID
+  std::uint32_t e2e_wrong_length = 0;    ///< DLC != 6
+  std::uint32_t invalid_field = 0;       ///< setpoint kind 2..15 or setpoint 0x8000
+  std::uint32_t mode_mismatch = 0;       ///< setpoint kind does not match 0x6060
+  std::uint32_t not_operational = 0;     ///< RPDO1 while NMT is not Operational (ignored)
+  std::uint32_t bad_service = 0;         ///< NMT/SDO/heartbeat frames that do not decode
+  std::uint32_t total() const;           ///< all but e2e_initial and not_operational
+};
+
+struct DriveCounters {
+  DriveRejects rejected{};
+  std::uint32_t commands_accepted = 0;
+  std::uint32_t stale_cycles = 0;  ///< cycles without a deliverable RPDO1 (while Operational)
+  std::uint32_t faults = 0;        ///< transitions into Fault reaction active
+  std::uint32_t emcy_sent = 0;
+  std::uint32_t sdo_requests = 0;
+  std::uint32_t nmt_commands = 0;
+  std::uint32_t heartbeat_timeouts = 0;
+  std::uint32_t voltage_clamped_cycles = 0;
+};
+
+class DriveNode {
+ public:
+  static constexpr std::size_t kMaxOutputs = 8;
+
+  /// Precondition: 1 <= config.joint <= 6 and config.period_us > 0 (checked by the caller; an
+  /// invalid joint makes every encoder fail and the drive silent).
+  explicit DriveNode(const DriveNodeConfig& config);
+
+  /// Power-on: object dictionary to defaults, NMT Pre-operational, boot-up message queued.
+  void boot();
+
+  /// SYNC of cycle `cycle`: heartbeat producer/consumer, TPDO1 with the sensors (Operational
+  /// only), TPDO2 if the status changed.
+  void on_sync(std::uint32_t cycle, const DriveSensors& sensors);
+
+  /// A frame from the bus during cycle `cycle` (every frame may be passed; frames not for this
+  /// node are ignored without counting). Returns true if the frame was this cycle's RPDO1 (the
+  /// lockstep barrier counts it whether or not it was accepted).
+  bool on_frame(const protocol::Frame& frame, std::uint32_t cycle);
+
+  /// End of cycle `cycle`: state machine step with this cycle's controlword, stale handling,
+  /// clamping. Returns v_c [V] to hold over the next period (0 unless Operation enabled).
+  double end_cycle(std::uint32_t cycle);
+
+  /// Drive leaves the bus at the end of a run: power stage off, NMT Stopped announced by a
+  /// heartbeat with state 0x04 (so the controller can tell the end from a lost drive).
+  void shut_down();
+
+  const protocol::Frame* outputs() const { return out_.data(); }
+  std::size_t output_count() const { return out_count_; }
+  void clear_outputs() { out_count_ = 0; }
+
+  std::uint8_t node_id() const { return node_id_; }
+  protocol::cia402::State state() const { return sm_.state; }
+  protocol::nmt::NodeState nmt_state() const { return nmt_.state; }
+  std::uint16_t statusword() const { return statusword_; }
+  std::uint16_t error_code() const { return error_code_; }
+  double command_voltage_V() const { return v_c_V_; }
+  bool voltage_limited() const { return limited_; }
+  const DriveCounters& counters() const { return counters_; }
+  const protocol::E2ECounters& rpdo_e2e() const { return rpdo_rx_.counters; }
+  const protocol::od::Store& object_dictionary() const { return od_; }
+  /// The voltage LSB in µV the drive currently scales with (0x2012).
+  std::uint32_t voltage_lsb_uV() const;
+
+ private:
+  std::int64_t od_value(std::uint16_t index, std::uint8_t sub) const;
+  void push(const protocol::Frame& f);
+  void send_emcy(std::uint16_t code, std::uint8_t byte3);
+  void raise_fault(std::uint16_t code, std::uint8_t byte3);
+  void reset_communication();
+  void reset_application();
+  void handle_nmt(const protocol::Frame& f);
+  void handle_rpdo1(const protocol::Frame& f);
+  void count_e2e_reject(protocol::E2EStatus s);
+  void publish_status(bool force);
+  double setpoint_to_voltage_V(const protocol::Command& c) const;
+
+  DriveNodeConfig config_;
+  std::uint8_t node_id_;
+  std::uint8_t controller_id_;
+
+  protocol::od::Store od_{};
+  protocol::nmt::NodeMachine nmt_{};
+  protocol::nmt::HeartbeatProducerState hb_tx_{};
+  protocol::nmt::HeartbeatConsumerState hb_rx_{};
+  protocol::cia402::DriveState sm_{};
+  protocol::E2ESender tpdo1_tx_{}, tpdo2_tx_{};
+  protocol::E2ECheckerState rpdo_rx_{};
+
+  // This cycle's and the last accepted command.
+  bool fresh_command_ = false;
+  protocol::Command command_{};  // last accepted (controlword + setpoint)
+  std::uint32_t stale_run_ = 0;  // consecutive cycles without a deliverable command
+  bool e2e_emcy_this_cycle_ = false;
+
+  // Faults: an event latches until the state machine has taken transition 13; the cause
+  // (heartbeat lost, RPDO timeout) stays present until it is gone.
+  bool fault_event_ = false;
+  std::uint16_t pending_fault_code_ = 0;
+  std::uint16_t error_code_ = 0;
+  bool rpdo_timeout_active_ = false;
+
+  std::uint16_t statusword_ = 0;
+  bool limited_ = false;
+  double v_c_V_ = 0.0;
+  double last_motor_velocity_rad_s_ = 0.0;
+
+  bool status_sent_ = false;
+  protocol::DriveStatus last_status_{};
+
+  DriveCounters counters_{};
+  std::array<protocol::Frame, kMaxOutputs> out_{};
+  std::size_t out_count_ = 0;
+};
+
+}  // namespace dservo::sim
