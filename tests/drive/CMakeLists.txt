@@ -6,3 +6,18 @@ dservo_add_test(dservo_drive_tests unit
   LIBS dservo_sim_drive dservo_sim_bus dservo_sim nlohmann_json::nlohmann_json)
 target_compile_definitions(dservo_drive_tests PRIVATE
   DSERVO_SIM_MODELS_DIR="${DSERVO_SIM_MODELS_DIR}")
+
+# A stand-in joint controller (master side of the protocol) and the process tests.
+add_executable(standin_controller standin_controller.cpp)
+target_link_libraries(standin_controller PRIVATE dservo_protocol dservo_hal dservo_warnings)
+
+dservo_add_test(dservo_drive_integration_tests integration
+  SOURCES run_process_test.cpp
+  LIBS dservo_hal nlohmann_json::nlohmann_json
+  TIMEOUT 120)
+target_compile_definitions(dservo_drive_integration_tests PRIVATE
+  DSERVO_CANBUS_EXE="$<TARGET_FILE:dservo-canbus>"
+  DSERVO_SIM_EXE="$<TARGET_FILE:dservo-sim>"
+  STANDIN_CONTROLLER_EXE="$<TARGET_FILE:standin_controller>"
+  DSERVO_SIM_MODELS_DIR="${DSERVO_SIM_MODELS_DIR}")
+add_dependencies(dservo_drive_integration_tests dservo-canbus dservo-sim standin_controller)

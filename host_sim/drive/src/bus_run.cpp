@@ -37,6 +37,8 @@ extern "C" void on_stop_signal(int) {
 constexpr std::size_t kDeferCapacity = 32;
 // Wall-clock heartbeat of the drives while waiting for the controllers (before cycle 0).
 constexpr std::int64_t kStartHeartbeat_ns = 100'000'000;
+// How long the simulator keeps reading after its last frame (see linger()).
+constexpr std::int64_t kLinger_ns = 100'000'000;
 // Longest single blocking receive, so that a signal is noticed promptly.
 constexpr std::int64_t kMaxReceiveWait_ns = 20'000'000;
 
@@ -178,6 +180,7 @@ class BusRun {
       flush(k);
     }
     const auto t2 = std::chrono::steady_clock::now();
+    linger();
     summary_.start_wait_s = std::chrono::duration<double>(t1 - t0).count();
     summary_.wall_time_s = std::chrono::duration<double>(t2 - t1).count();
     summary_.cycles = cycle_;
@@ -231,11 +234,16 @@ class BusRun {
     const std::int64_t d = hal::elapsed_ns(clock_.now_ns(), log_origin_ns_);
     return d > 0 ? static_cast<std::uint64_t>(d) / 1000u : 0u;
   }
-  void log_frame(const hal::CanFrame& h) {
+  // The candump time of a frame: for the simulator's own frames (returned by own-frame
+  // delivery in the order they were sent) the time they were sent, so that an answer sent in
+  // cycle k carries cycle k even if its copy is read in cycle k + 1.
+  void log_frame(const hal::CanFrame& h, bool own) {
     if (!candump_) return;
+    std::uint64_t t_us = log_time_us();
+    if (own && sent_head_ != sent_tail_) t_us = sent_time_us_[sent_tail_++ % sent_time_us_.size()];
     char line[256];
     const std::size_t n =
-        format_candump_line(log_time_us(), iface_.c_str(), h.id, (h.flags & hal::kCanFlagIde) != 0,
+        format_candump_line(t_us, iface_.c_str(), h.id, (h.flags & hal::kCanFlagIde) != 0,
                             h.data.data(), h.len, line, sizeof line);
     if (n > 0) std::fwrite(line, 1, n, candump_.get());
   }
@@ -247,7 +255,9 @@ class BusRun {
       return;
     }
     count_frame(f.len);
-    // With own-frame delivery the copy comes back and is logged in bus order then.
+    // With own-frame delivery the copy comes back and is logged in bus order then, with the
+    // time noted here (a ring: the bus returns own frames long before 256 more are sent).
+    if (candump_) sent_time_us_[sent_head_++ % sent_time_us_.size()] = log_time_us();
   }
   void flush(std::size_t k) {
     DriveNode& d = drives_[k];
@@ -315,8 +325,9 @@ class BusRun {
       if (st == hal::Status::disconnected) bus_lost_ = true;
       return false;
     }
-    log_frame(h);
-    if (is_own(h.id)) return true;  // counted when sent
+    const bool own = is_own(h.id);
+    log_frame(h, own);
+    if (own) return true;  // counted when sent
     count_frame(h.len);
     dp::Frame f;
     if (!to_protocol(h, f)) return true;
@@ -336,6 +347,20 @@ class BusRun {
   }
 
   std::uint32_t cycle32() const { return static_cast<std::uint32_t>(cycle_); }
+
+  // After the last frames: keep reading for a moment, so that the final heartbeats are on the
+  // bus before this endpoint closes (a broker may drop what a closed socket still held) and
+  // the controllers' last frames reach the candump log. Frames are logged, not acted on.
+  void linger() {
+    const hal::TimeNs t0 = clock_.now_ns();
+    while (!bus_lost_ && hal::elapsed_ns(clock_.now_ns(), t0) < kLinger_ns) {
+      hal::CanFrame h;
+      if (bus_->receive(h, hal::Timeout::from_ns(5'000'000)) != hal::Status::ok) continue;
+      const bool own = is_own(h.id);
+      log_frame(h, own);
+      if (!own) count_frame(h.len);
+    }
+  }
 
   // --- phases ---------------------------------------------------------------------------------
   void start_phase() {
@@ -416,7 +441,9 @@ class BusRun {
       const auto i = static_cast<Eigen::Index>(cfg_.joints[k] - 1);
       TelemetryRow r;
       r.cycle = cycle32();
-      r.t_s = t.time_s;
+      // (k + 1) period from the cycle number: the plant's own clock sums sub-steps and
+      // drifts by rounding; the row's time is the exact end of the cycle.
+      r.t_s = static_cast<double>(cycle_ + 1) * cfg_.period_s;
       r.joint = cfg_.joints[k];
       r.q_rad = t.q_rad[i];
       r.qd_rad_s = t.qd_rad_s[i];
@@ -498,6 +525,8 @@ class BusRun {
   hal::PosixClock clock_;
   hal::TimeNs log_origin_ns_ = 0;
   File telemetry_, candump_;
+  std::array<std::uint64_t, 256> sent_time_us_{};
+  std::uint64_t sent_head_ = 0, sent_tail_ = 0;
   std::string iface_;
   JointVector v_c_V_;
   std::uint32_t period_us_ = 1000;

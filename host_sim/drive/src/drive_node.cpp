@@ -178,7 +178,18 @@ void DriveNode::on_sync(std::uint32_t cycle, const DriveSensors& sensors) {
           static_cast<std::int64_t>(
               std::llround(std::clamp(config_.motor.k_t_Nm_A * i_A * 1e6 / rated_mNm, -3e4, 3e4))));
 
+  // Order of the burst: EMCY (above), heartbeat, TPDO2, and TPDO1 last. A controller that
+  // steps on its TPDO1 then has every other frame of the burst already.
+  nmt::HeartbeatProducerConfig hb_cfg;
+  hb_cfg.period_ms = static_cast<std::uint16_t>(od_value(od::index::kProducerHeartbeatTime, 0));
+  if (nmt_.state != nmt::NodeState::kInitialising &&
+      nmt::heartbeat_producer_due(hb_cfg, hb_tx_, now_us)) {
+    dp::Frame f;
+    if (nmt::encode_heartbeat(node_id_, nmt_.state, f)) push(f);
+  }
+
   if (nmt::pdo_allowed(nmt_.state)) {
+    publish_status(false);
     dp::Feedback fb;
     fb.position_counts = pos.raw;
     fb.velocity_raw = dp::velocity_to_raw(static_cast<float>(counts_s)).raw;
@@ -186,15 +197,6 @@ void DriveNode::on_sync(std::uint32_t cycle, const DriveSensors& sensors) {
     fb.warning_or_limit = dp::warning_or_limit_from_statusword(statusword_);
     dp::Frame f;
     if (dp::encode_feedback(node_id_, fb, tpdo1_tx_, f) == dp::CodecStatus::kOk) push(f);
-    publish_status(false);
-  }
-
-  nmt::HeartbeatProducerConfig hb_cfg;
-  hb_cfg.period_ms = static_cast<std::uint16_t>(od_value(od::index::kProducerHeartbeatTime, 0));
-  if (nmt_.state != nmt::NodeState::kInitialising &&
-      nmt::heartbeat_producer_due(hb_cfg, hb_tx_, now_us)) {
-    dp::Frame f;
-    if (nmt::encode_heartbeat(node_id_, nmt_.state, f)) push(f);
   }
 }
 

@@ -26,7 +26,8 @@
 // now_us = cycle * period_us, so a lockstep run does not depend on the wall clock.
 //
 // Cycle contract (the bus process calls, per cycle k):
-//   on_sync(k, sensors)   at the SYNC of cycle k: heartbeat, TPDO1 (sensors at t_k), TPDO2
+//   on_sync(k, sensors)   at the SYNC of cycle k: EMCY (heartbeat lost), heartbeat, TPDO2
+//                         (if changed), then TPDO1 (sensors at t_k) as the burst's last frame
 //   on_frame(f, k)        for every frame addressed to the drive, in bus order
 //   end_cycle(k)          when the cycle's commands are in: steps the CiA 402 machine with the
 //                         controlword of this cycle's command and returns the v_c to hold over
@@ -115,8 +116,8 @@ class DriveNode {
   /// Power-on: object dictionary to defaults, NMT Pre-operational, boot-up message queued.
   void boot();
 
-  /// SYNC of cycle `cycle`: heartbeat producer/consumer, TPDO1 with the sensors (Operational
-  /// only), TPDO2 if the status changed.
+  /// SYNC of cycle `cycle`: heartbeat consumer (EMCY 0x8130) and producer, TPDO2 if the status
+  /// changed, TPDO1 with the sensors last (TPDO1/TPDO2 in Operational only).
   void on_sync(std::uint32_t cycle, const DriveSensors& sensors);
 
   /// A frame from the bus during cycle `cycle` (every frame may be passed; frames not for this

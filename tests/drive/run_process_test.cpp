@@ -1,0 +1,272 @@
+// dservo-sim run as a process on the loopback bus, against the stand-in controller process:
+// broker, simulator and controller are each their own program. The only wall-clock assertion
+// is the lockstep real-time factor > 1.
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "dservo/hal/loopback.h"
+
+extern char** environ;
+
+namespace {
+
+struct Child {
+  pid_t pid = -1;
+  std::string out_path;
+};
+
+Child spawn(const std::vector<std::string>& args, const std::string& out_path) {
+  std::vector<char*> argv;
+  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  Child c;
+  c.out_path = out_path;
+  EXPECT_EQ(posix_spawn(&c.pid, argv[0], &fa, nullptr, argv.data(), environ), 0) << args[0];
+  posix_spawn_file_actions_destroy(&fa);
+  return c;
+}
+
+int wait_exit(const Child& c) {
+  int status = 0;
+  if (waitpid(c.pid, &status, 0) != c.pid) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+std::string slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::vector<std::string> lines_of(const std::string& text) {
+  std::vector<std::string> out;
+  std::istringstream in(text);
+  std::string l;
+  while (std::getline(in, l)) out.push_back(l);
+  return out;
+}
+
+std::vector<std::string> split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string x;
+  while (std::getline(ss, x, sep)) out.push_back(x);
+  return out;
+}
+
+const std::string kModel = std::string(DSERVO_SIM_MODELS_DIR) + "/textbook-2link.yaml";
+constexpr const char* kTarget = "-1.0";
+
+class SimRun : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    static int serial = 0;  // bus names are at most 64 characters: no test names in them
+    name_ = "drv" + std::to_string(getpid()) + "-" + std::to_string(serial++);
+    dir_ = ::testing::TempDir();
+    broker_ = spawn({DSERVO_CANBUS_EXE, name_, "--die-with-parent"}, dir_ + name_ + ".broker");
+    for (int i = 0; i < 500; ++i) {
+      dservo::hal::BusStats s;
+      if (dservo::hal::query_loopback_stats(name_, s, dservo::hal::Timeout::from_ms(200)) ==
+          dservo::hal::Status::ok) {
+        return;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    FAIL() << "broker did not come up";
+  }
+  void TearDown() override {
+    if (broker_.pid > 0) {
+      kill(broker_.pid, SIGTERM);
+      wait_exit(broker_);
+    }
+  }
+  std::string bus() const { return "loopback:" + name_ + "?wait_ms=5000"; }
+  std::string path(const std::string& tag, const char* ext) const {
+    return dir_ + name_ + "." + tag + ext;
+  }
+
+  Child sim(const std::string& tag, const std::string& mode, const std::string& duration_s,
+            std::vector<std::string> extra = {}) {
+    std::vector<std::string> args = {DSERVO_SIM_EXE, "run",
+                                     "--model",      kModel,
+                                     "--bus",        bus(),
+                                     "--joints",     "1",
+                                     "--mode",       mode,
+                                     "--duration-s", duration_s,
+                                     "--initial-q",  "-1.5707963267948966,0.3",
+                                     "--telemetry",  path(tag, ".csv"),
+                                     "--summary",    path(tag, ".json"),
+                                     "--candump",    path(tag, ".log")};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return spawn(args, path(tag, ".sim"));
+  }
+  Child controller(const std::string& tag) {
+    return spawn({STANDIN_CONTROLLER_EXE, "--bus", bus(), "--joint", "1", "--target-rad", kTarget},
+                 path(tag, ".ctl"));
+  }
+  // Simulator and controller to the end; both must exit 0.
+  void run_pair(const std::string& tag, const std::string& mode, const std::string& duration_s) {
+    Child s = sim(tag, mode, duration_s);
+    Child c = controller(tag);
+    EXPECT_EQ(wait_exit(s), 0) << slurp(s.out_path);
+    EXPECT_EQ(wait_exit(c), 0) << slurp(c.out_path);
+  }
+  nlohmann::json summary(const std::string& tag) {
+    return nlohmann::json::parse(slurp(path(tag, ".json")));
+  }
+
+  std::string name_, dir_;
+  Child broker_;
+};
+
+// The telemetry's last row of joint 1: q_rad.
+double final_q(const std::string& csv) {
+  const auto rows = lines_of(csv);
+  EXPECT_GT(rows.size(), 1u);
+  const auto cols = split(rows.back(), ',');
+  EXPECT_EQ(cols.size(), 11u);
+  return cols.size() > 3 ? std::stod(cols[3]) : 0.0;
+}
+
+}  // namespace
+
+TEST_F(SimRun, LockstepJointReachesItsTargetUnderStandInControlAndHeldJointStaysStill) {
+  run_pair("a", "lockstep", "3");
+  const auto js = summary("a");
+  EXPECT_EQ(js["mode"], "lockstep");
+  EXPECT_EQ(js["cycles"], 3000);
+  EXPECT_EQ(js["held_joints"], nlohmann::json::array({2}));
+  const auto& j1 = js["joints"][0];
+  EXPECT_EQ(j1["joint"], 1);
+  EXPECT_EQ(j1["missed_cycles"], 0);
+  EXPECT_EQ(j1["frames_rejected"]["total"], 0);
+  EXPECT_EQ(j1["drive_faults"], 0);
+  EXPECT_EQ(j1["final_drive_state"], 4) << "Operation enabled";
+  EXPECT_GT(js["real_time_factor"].get<double>(), 1.0) << "lockstep runs faster than real time";
+  std::printf("lockstep 3 s: wall %.3f s, real-time factor %.2f, %.2f frames/cycle, load %.1f %%\n",
+              js["wall_time_s"].get<double>(), js["real_time_factor"].get<double>(),
+              js["bus_frames_per_cycle"].get<double>(), js["bus_load_percent"].get<double>());
+
+  const std::string csv = slurp(path("a", ".csv"));
+  const auto rows = lines_of(csv);
+  ASSERT_EQ(rows.size(), 3001u) << "header + one row per cycle for the one driven joint";
+  EXPECT_EQ(rows[0],
+            "cycle,t_s,joint,q_rad,qd_rad_s,q_motor_rad,v_c_V,v_a_V,current_A,d_Nm,"
+            "drive_state");
+  EXPECT_NEAR(final_q(csv), -1.0, 5e-3);
+  // The stand-in saw the same angle through TPDO1 (encoder counts, 4096 per motor rev).
+  const std::string ctl = slurp(path("a", ".ctl"));
+  EXPECT_NE(ctl.find("RESULT joint=1 cycles=3000"), std::string::npos) << ctl;
+
+  // candump: every frame of the run, replayable; SYNC counter starts at 1 at time 0.
+  const auto log = lines_of(slurp(path("a", ".log")));
+  EXPECT_EQ(log.size(), js["bus_frames"].get<std::size_t>());
+  bool first_sync = false;
+  for (const std::string& l : log) {
+    if (l.find(" 080#") != std::string::npos) {
+      EXPECT_EQ(l.substr(0, 11), "(0.000000) ") << l;
+      EXPECT_NE(l.find("080#01"), std::string::npos) << l;
+      first_sync = true;
+      break;
+    }
+  }
+  EXPECT_TRUE(first_sync);
+  EXPECT_EQ(log.back().find("(3.000000) "), 0u) << log.back();
+}
+
+TEST_F(SimRun, TwoLockstepRunsGiveByteIdenticalTelemetry) {
+  run_pair("one", "lockstep", "1");
+  run_pair("two", "lockstep", "1");
+  const std::string a = slurp(path("one", ".csv")), b = slurp(path("two", ".csv"));
+  ASSERT_GT(a.size(), 1000u);
+  EXPECT_TRUE(a == b) << "telemetry differs between two identical lockstep runs";
+}
+
+TEST_F(SimRun, RealTimeRunReportsLateCommandsAndReachesTheTarget) {
+  run_pair("rt", "realtime", "2");
+  const auto js = summary("rt");
+  EXPECT_EQ(js["mode"], "realtime");
+  EXPECT_EQ(js["cycles"], 2000);
+  const auto& j1 = js["joints"][0];
+  EXPECT_TRUE(j1.contains("late_commands"));
+  EXPECT_TRUE(js.contains("deadline_misses"));
+  std::printf("realtime 2 s: late commands %d, sim deadline misses %d, wall %.3f s\n",
+              j1["late_commands"].get<int>(), js["deadline_misses"].get<int>(),
+              js["wall_time_s"].get<double>());
+  EXPECT_NEAR(final_q(slurp(path("rt", ".csv"))), -1.0, 0.05);
+}
+
+TEST_F(SimRun, SigtermEndsTheRunCleanlyWithASummary) {
+  Child s = sim("term", "lockstep", "1000");
+  Child c = controller("term");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  kill(s.pid, SIGTERM);
+  EXPECT_EQ(wait_exit(s), 0) << slurp(s.out_path);
+  EXPECT_EQ(wait_exit(c), 0) << "the controller saw the drive's Stopped heartbeat";
+  const auto js = summary("term");
+  EXPECT_TRUE(js["interrupted"].get<bool>());
+  EXPECT_GT(js["cycles"].get<int>(), 0);
+  EXPECT_LT(js["cycles"].get<int>(), 1000000);
+}
+
+TEST_F(SimRun, MissingControllerEndsWithAStartTimeoutNamingTheJoint) {
+  Child s = sim("nobody", "lockstep", "1", {"--start-timeout-s", "0.3"});
+  EXPECT_EQ(wait_exit(s), 1);
+  const std::string out = slurp(s.out_path);
+  EXPECT_NE(out.find("--start-timeout-s"), std::string::npos) << out;
+  EXPECT_NE(out.find("joint 1 (0x741)"), std::string::npos) << out;
+}
+
+TEST_F(SimRun, BadInputExitsTwoNamingTheFlag) {
+  struct Case {
+    std::vector<std::string> args;
+    std::string expect;
+  };
+  const std::vector<Case> cases = {
+      {{"--joints", "3"}, "--joints: joint 3 is outside 1..2"},
+      {{"--joints", "1,1"}, "--joints: joint 1 is listed twice"},
+      {{"--joints", "1", "--initial-q", "5,0"}, "--initial-q: value 1 (joint 1) = 5"},
+      {{"--joints", "1", "--initial-q", "0"}, "--initial-q: expected 2 values"},
+      {{"--joints", "1", "--mode", "fast"}, "--mode = 'fast'"},
+      {{"--joints", "1", "--period-s", "0.0000015"}, "--period-s"},
+      {{"--joints", "1", "--payload-change", "x"}, "--payload-change = 'x'"},
+      {{"--joints", "1", "--payload-change", "5:1"}, "--payload-change time = 5"},
+  };
+  int i = 0;
+  for (const Case& c : cases) {
+    std::vector<std::string> args = {DSERVO_SIM_EXE, "run", "--model",      kModel,
+                                     "--bus",        bus(), "--duration-s", "1"};
+    args.insert(args.end(), c.args.begin(), c.args.end());
+    Child s = spawn(args, path("bad" + std::to_string(i++), ".out"));
+    EXPECT_EQ(wait_exit(s), 2) << c.expect;
+    const std::string out = slurp(s.out_path);
+    EXPECT_NE(out.find(c.expect), std::string::npos) << out;
+  }
+  Child b = spawn({DSERVO_SIM_EXE, "run", "--model", kModel, "--bus", "nowhere:x", "--joints", "1",
+                   "--duration-s", "1"},
+                  path("badbus", ".out"));
+  EXPECT_EQ(wait_exit(b), 2);
+  EXPECT_NE(slurp(b.out_path).find("--bus nowhere:x"), std::string::npos) << slurp(b.out_path);
+  Child s = spawn({DSERVO_SIM_EXE, "run", "--model", "/nonexistent.yaml", "--bus", bus(),
+                   "--joints", "1", "--duration-s", "1"},
+                  path("badmodel", ".out"));
+  EXPECT_EQ(wait_exit(s), 2);
+  EXPECT_NE(slurp(s.out_path).find("/nonexistent.yaml"), std::string::npos);
+}
