@@ -205,6 +205,11 @@ class BusRun {
                  summary_.interrupted ? " (stopped by signal)" : "");
     sigaction(SIGINT, &old_int, nullptr);
     sigaction(SIGTERM, &old_term, nullptr);
+    if (bus_lost_) {
+      std::fprintf(stderr, "dservo-sim run: --bus %s: the bus went away after %llu cycles\n",
+                   cfg_.bus_spec.c_str(), static_cast<unsigned long long>(cycle_));
+      return 1;
+    }
     return 0;
   }
 
