@@ -13,7 +13,7 @@ controller:
   omega_n_rad_s: 20.0
   zeta: 0.8
   svf: {omega_nf_rad_s: 200.0, zeta_f: 1.0}
-  velocity: filter
+  velocity: measured
   feedforward: false
 joints:
   - joint: 1

@@ -14,7 +14,7 @@ controller:
   zeta: 0.8
   X_R_ratio: 4.0
   svf: {omega_nf_rad_s: 200.0, zeta_f: 1.0}
-  velocity: filter
+  velocity: measured
   feedforward: false
 joints:
   - joint: 1

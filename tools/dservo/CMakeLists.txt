@@ -3,6 +3,13 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(fmt REQUIRED)
 find_package(yaml-cpp REQUIRED)
-add_executable(dservo main.cpp design_cmd.cpp plan_cmd.cpp scenario.cpp)
-target_link_libraries(dservo PRIVATE dservo_control dservo_trajectory dservo_sim CLI11::CLI11
+add_executable(dservo main.cpp design_cmd.cpp plan_cmd.cpp scenario.cpp run_cmd.cpp fwconfig.cpp process.cpp)
+target_link_libraries(dservo PRIVATE dservo_control dservo_trajectory dservo_sim dservo_hal dservo_protocol CLI11::CLI11
                                      nlohmann_json::nlohmann_json fmt::fmt yaml-cpp dservo_warnings)
+target_compile_definitions(dservo PRIVATE DSERVO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+# `dservo run` starts these: build them with it.
+foreach(prog dservo-sim dservo-fw dservo-canbus)
+  if(TARGET ${prog})
+    add_dependencies(dservo ${prog})
+  endif()
+endforeach()

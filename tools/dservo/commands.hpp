@@ -12,5 +12,7 @@ using Runner = std::function<int()>;
 
 Runner add_design_command(CLI::App& app);
 Runner add_plan_command(CLI::App& app);
+Runner add_run_command(CLI::App& app);
+Runner add_plot_command(CLI::App& app);
 
 }  // namespace dservo::tools

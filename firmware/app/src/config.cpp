@@ -206,7 +206,10 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
     md.k_t_Nm_A = r.required(m, "motor", "k_t_Nm_A", 1e-6, 1e4, "N m/A");
     md.k_v_V_s_rad = r.required(m, "motor", "k_v_V_s_rad", 1e-6, 1e4, "V s/rad");
     md.I_m_kg_m2 = r.required(m, "motor", "I_m_kg_m2", 1e-9, 1e3, "kg m^2");
-    md.k_r = r.required(m, "motor", "k_r", 1e-3, 1e4, "");
+    md.k_r = r.required(m, "motor", "k_r", -1e4, 1e4, "");
+    if (md.k_r > -1e-3 && md.k_r < 1e-3) {
+      r.fail(m["k_r"], "motor.k_r", "must satisfy 1e-3 <= |k_r| <= 1e4 (negative: the gear reverses)");
+    }
     md.b_avg_kg_m2 = r.number(m, "motor", "b_avg_kg_m2", 0, 1e6, "kg m^2", 0.0);
     md.G_v = r.number(m, "motor", "G_v", 1e-6, 1e6, "", 1.0);
     c.k_r = md.k_r;
@@ -352,7 +355,10 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
     // Trajectory, joint side.
     const YAML::Node t = root["trajectory"];
     if (!t) r.fail(root, "trajectory", "missing (required: type, q0_rad, q1_rad, duration_s)");
-    r.keys(t, "trajectory", {"type", "q0_rad", "q1_rad", "start_s", "duration_s", "cruise_rad_s"});
+    r.keys(t, "trajectory",
+           {"type", "q0_rad", "q1_rad", "start_s", "duration_s", "cruise_rad_s", "time_base"});
+    c.trajectory.bus_time =
+        r.choice(t, "trajectory", "time_base", {"enable", "bus"}, "enable") == std::string("bus");
     const std::string type = r.choice(t, "trajectory", "type", {"quintic", "trapezoid"}, nullptr);
     c.trajectory.kind =
         type == "quintic" ? joint::TrajectoryKind::kQuintic : joint::TrajectoryKind::kTrapezoid;

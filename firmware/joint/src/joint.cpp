@@ -150,7 +150,9 @@ ConfigCheck check_config(const JointConfig& c) {
   if (!proto::is_valid_node_id(c.drive_node_id) || c.drive_node_id == c.controller_node_id) {
     return bad(ConfigStatus::kBadNodeId, "drive_node_id");
   }
-  if (!in_range(c.k_r, 1e-3, 1e4)) return bad(ConfigStatus::kBadValue, "k_r");
+  // Signed: a negative ratio is a gear that turns the motor against the joint (PUMA 560
+  // joints 1 and 3); the loops close on the motor side either way.
+  if (!in_range(c.k_r < 0 ? -c.k_r : c.k_r, 1e-3, 1e4)) return bad(ConfigStatus::kBadValue, "k_r");
   if (c.encoder_cpr < 4 || c.encoder_cpr > (1u << 30)) {
     return bad(ConfigStatus::kBadEncoder, "encoder_cpr");
   }
@@ -474,7 +476,7 @@ bool Joint<S>::check_limits(StepOutputs& out) {
 template <class S>
 void Joint<S>::run_control(uint32_t cycle, StepOutputs& out) {
   using control::from_real;
-  const uint32_t k = cycle - run_start_cycle_;
+  const uint32_t k = cfg_.trajectory.bus_time ? cycle : cycle - run_start_cycle_;
   const double t = static_cast<double>(k) * cfg_.servo.period_s;
   const R tr = static_cast<R>(t);
   const trajectory::Sample<R> s =
@@ -700,7 +702,8 @@ void Joint<S>::step(const StepInputs& in, StepOutputs& out) {
   tm.cycle = cycle;
   tm.running = ran_;
   tm.t_s = phase_ == Phase::kRunning || ran_
-               ? static_cast<double>(cycle - run_start_cycle_) * cfg_.servo.period_s
+               ? static_cast<double>(cfg_.trajectory.bus_time ? cycle : cycle - run_start_cycle_) *
+                     cfg_.servo.period_s
                : 0.0;
   tm.q_d_rad = phase_ == Phase::kRunning ? q_d_rad_ : 0.0;
   tm.q_rad = have_fb_ ? static_cast<double>(fb_.position_counts) * rad_per_count_ / cfg_.k_r : 0;

@@ -44,9 +44,14 @@ struct TrajectorySpec {
   TrajectoryKind kind = TrajectoryKind::kQuintic;
   double q0_rad = 0;
   double q1_rad = 0;
-  double t0_s = 0;  // start of the move, counted from the cycle the drive reached Operation enabled
+  double t0_s = 0;  // start of the move on the trajectory's time base (below)
   double duration_s = 1;
   double cruise_rad_s = 0;  // trapezoid only: |v| in (|dq|/T, 2|dq|/T]
+  // false: time counts from the cycle the drive reached Operation enabled (a joint on its own);
+  // true: time is the shared cycle number (lockstep: SYNC periods since the first SYNC), so
+  // the joints of an arm move together and a planned coupling-torque table lines up with the
+  // other joints' motion.
+  bool bus_time = false;
 };
 
 struct Limits {
@@ -61,7 +66,7 @@ struct JointConfig {
   uint8_t drive_node_id = proto::drive_node_id(1);
   control::Design design{};       // gains (design_gains or given directly)
   control::ServoOptions servo{};  // period_s, v_max_V, feedforward, svf, velocity, d gain
-  double k_r = 1;                 // gear ratio: theta = k_r q (> 0)
+  double k_r = 1;                 // gear ratio: theta = k_r q (|k_r| >= 1e-3; < 0 reverses)
   uint32_t encoder_cpr = 4096;    // motor encoder counts per motor revolution
   TrajectorySpec trajectory{};
   Limits limits{};
