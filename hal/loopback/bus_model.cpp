@@ -201,6 +201,15 @@ bool BusModel::pick(TimeNs at, std::size_t& index) const noexcept {
   for (std::size_t i = 0; i < pending_.size(); ++i) {
     const Entry& e = pending_[i];
     if (!time_reached(at, e.ready_ns)) continue;
+    // Each node transmits its own frames in the order it queued them (a SocketCAN socket's
+    // queue is FIFO): only the oldest waiting frame of a node takes part in arbitration. A
+    // frame held back by an injected delay is not waiting yet and blocks nothing.
+    bool head = true;
+    for (std::size_t j = 0; j < pending_.size() && head; ++j) {
+      const Entry& o = pending_[j];
+      head = !(o.source == e.source && o.order < e.order && time_reached(at, o.ready_ns));
+    }
+    if (!head) continue;
     if (!found) {
       index = i;
       found = true;

@@ -68,8 +68,9 @@ TEST(BusModelTiming, LoopbackBusDeliversFramesInArbitrationOrder) {
   c.timing.nominal_bitrate = 1'000'000;
   BusModel m(c);
   const TimeNs t0 = 1'000'000;
-  // Submitted in one instant in this order; the lowest id wins each arbitration.
-  for (std::uint32_t id : {0x300u, 0x100u, 0x200u, 0x050u}) m.submit(frame(id), 1, t0);
+  // Four nodes submit in one instant in this order; the lowest id wins each arbitration.
+  int source = 1;
+  for (std::uint32_t id : {0x300u, 0x100u, 0x200u, 0x050u}) m.submit(frame(id), source++, t0);
   std::vector<BusDelivery> got = run_until(m, t0 + 10'000'000);
   ASSERT_EQ(got.size(), 4u);
   const std::uint32_t order[] = {0x050, 0x100, 0x200, 0x300};
@@ -79,6 +80,23 @@ TEST(BusModelTiming, LoopbackBusDeliversFramesInArbitrationOrder) {
   }
   EXPECT_EQ(m.stats().bits_on_bus, 4u * 135u);
   EXPECT_EQ(m.stats().busy_ns, 4u * 135'000u);
+}
+
+// A node's own frames leave in the order it queued them, as from a SocketCAN socket: a
+// high-priority frame queued behind a low-priority one of the same node waits for it, while
+// other nodes' frames still win arbitration against the node's queue head.
+TEST(BusModelTiming, ANodesOwnFramesKeepTheirOrder) {
+  BusModelConfig c;
+  c.timing.enabled = true;
+  c.timing.nominal_bitrate = 1'000'000;
+  BusModel m(c);
+  const TimeNs t0 = 1'000'000;
+  for (std::uint32_t id : {0x700u, 0x080u, 0x181u}) m.submit(frame(id), 1, t0);
+  m.submit(frame(0x201), 2, t0);
+  std::vector<BusDelivery> got = run_until(m, t0 + 10'000'000);
+  ASSERT_EQ(got.size(), 4u);
+  const std::uint32_t order[] = {0x201, 0x700, 0x080, 0x181};
+  for (std::size_t i = 0; i < 4; ++i) EXPECT_EQ(got[i].frame.id, order[i]) << i;
 }
 
 TEST(BusModelTiming, AFrameOnTheBusIsNotPreemptedByAHigherPriorityOne) {

@@ -145,10 +145,13 @@ TEST(LoopbackBus, TimingModelSerialisesWaitingFramesByPriority) {
   c.model.timing.enabled = true;
   c.model.timing.nominal_bitrate = 1000;  // 135 ms per frame: the later sends surely wait
   Broker broker(c);
-  auto a = node("loopback:" + name);
+  // Four senders (one node's own frames keep their order: BusModelTiming tests).
+  std::unique_ptr<CanBus> tx[4] = {node("loopback:" + name), node("loopback:" + name),
+                                   node("loopback:" + name), node("loopback:" + name)};
   auto b = node("loopback:" + name);
+  int i = 0;
   for (std::uint32_t id : {0x700u, 0x300u, 0x100u, 0x200u})
-    ASSERT_EQ(a->send(frame(id, 0), kGenerous), Status::ok);
+    ASSERT_EQ(tx[i++]->send(frame(id, 0), kGenerous), Status::ok);
   std::vector<std::uint32_t> got;
   CanFrame f;
   while (got.size() < 4 && b->receive(f, kGenerous) == Status::ok) got.push_back(f.id);

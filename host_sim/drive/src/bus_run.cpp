@@ -407,21 +407,47 @@ class BusRun {
       }
       receive_one(10'000'000);
     }
+    // The last word before cycle 0: every drive announces itself once more, so that every
+    // controller's first cycle starts from the same knowledge of its drive whether or not it
+    // heard the boot-up (a lockstep run must not depend on which process started first).
+    for (DriveNode& d : drives_) {
+      dp::Frame f;
+      if (dp::nmt::encode_heartbeat(d.node_id(), d.nmt_state(), f)) send(f);
+    }
   }
 
   void begin_cycle() {
-    // SYNC, then every drive's TPDO1 (sensors at t_k) and TPDO2 where changed.
-    sync_counter_ = dp::sync::next_counter(sync_counter_, dp::sync::kMaxOverflow);
-    dp::Frame s;
-    dp::sync::encode_sync(dp::sync::Sync{true, sync_counter_}, s);
-    send(s);
+    // Every drive's frames of this cycle are made at once (sensors at t_k). What is not a PDO
+    // (heartbeat when due, EMCY) goes out BEFORE the SYNC, the PDOs (TPDO2 where changed,
+    // TPDO1 last) after it. A controller that waits for no PDO (its drive not yet operational)
+    // steps as soon as it has the SYNC: everything its drive said in this cycle must already
+    // be in front of it, or what it sees would depend on process scheduling.
     const Measurement& m = plant_.measure();
     for (std::size_t k = 0; k < drives_.size(); ++k) {
       const auto i = static_cast<Eigen::Index>(cfg_.joints[k] - 1);
       DriveSensors sensors{m.encoder_counts[i], m.motor_velocity_rad_s[i], m.current_A[i]};
       drives_[k].on_sync(cycle32(), sensors);
-      flush(k);
       rpdo_seen_[k] = false;
+    }
+    const auto is_pdo = [](const dp::Frame& f) {
+      dp::CobIdParts p;
+      return dp::split_cob_id(f.id, p) &&
+             (p.function == dp::FunctionCode::kTpdo1 || p.function == dp::FunctionCode::kTpdo2);
+    };
+    for (DriveNode& d : drives_) {
+      for (std::size_t j = 0; j < d.output_count(); ++j) {
+        if (!is_pdo(d.outputs()[j])) send(d.outputs()[j]);
+      }
+    }
+    sync_counter_ = dp::sync::next_counter(sync_counter_, dp::sync::kMaxOverflow);
+    dp::Frame s;
+    dp::sync::encode_sync(dp::sync::Sync{true, sync_counter_}, s);
+    send(s);
+    for (DriveNode& d : drives_) {
+      for (std::size_t j = 0; j < d.output_count(); ++j) {
+        if (is_pdo(d.outputs()[j])) send(d.outputs()[j]);
+      }
+      d.clear_outputs();
     }
   }
 

@@ -1,0 +1,176 @@
+// integration tier: `dservo run` as a user runs it, every process over the loopback bus in
+// lockstep: the simulator as the drives, one dservo-fw per joint.
+#include <gtest/gtest.h>
+
+#include <dirent.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kScenarios = std::string(DSERVO_SOURCE_DIR) + "/host_sim/scenarios/";
+
+struct Result {
+  int status = -1;
+  std::string out;
+};
+
+Result run(const std::string& args) {
+  const std::string cmd = std::string(DSERVO_TOOL) + " " + args + " 2>&1";
+  Result r;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  std::size_t n = 0;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  const int st = pclose(p);
+  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::ostringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+fs::path out_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("dservo-e2e-" + std::to_string(getpid())) / name;
+  fs::remove_all(d);
+  return d;
+}
+
+nlohmann::json run_json(const std::string& scenario, const fs::path& out) {
+  const Result r = run("run " + kScenarios + scenario + " --json --no-plot --quiet --out " + out.string());
+  EXPECT_EQ(r.status, 0) << r.out;
+  const auto brace = r.out.find('{');
+  if (r.status != 0 || brace == std::string::npos) return nlohmann::json::object();
+  return nlohmann::json::parse(r.out.substr(brace));
+}
+
+// Processes of ours still alive whose command line mentions `needle`.
+int processes_mentioning(const std::string& needle) {
+  int n = 0;
+  DIR* d = opendir("/proc");
+  if (!d) return -1;
+  while (dirent* e = readdir(d)) {
+    const std::string pid = e->d_name;
+    if (pid.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::string cmd = slurp(fs::path("/proc") / pid / "cmdline");
+    for (char& c : cmd) if (c == '\0') c = ' ';
+    if (cmd.find(needle) != std::string::npos && cmd.find("dservo") != std::string::npos) ++n;
+  }
+  closedir(d);
+  return n;
+}
+
+// The default scenario (PUMA 560, scheme 3, feedforward): tracking within its bounds, no
+// rejected frame, no missed cycle, and two runs give the same telemetry bit for bit.
+TEST(EndToEnd, DefaultScenarioTracksAndRepeatsBitForBit) {
+  const fs::path a = out_dir("default-a"), b = out_dir("default-b");
+  const nlohmann::json ja = run_json("puma560-scheme3-ff.yaml", a);
+  const nlohmann::json jb = run_json("puma560-scheme3-ff.yaml", b);
+  ASSERT_TRUE(ja.contains("joints")) << ja.dump();
+  ASSERT_EQ(ja["joints"].size(), 3u);
+  EXPECT_EQ(ja["mode"], "lockstep");
+  for (const auto& j : ja["joints"]) {
+    // 2 mrad at the joint on moves of 0.8-1.2 rad at up to 1.9 rad/s (measured 0.5-0.94 mrad).
+    EXPECT_LT(j["max_abs_error_rad"].get<double>(), 2e-3) << j.dump();
+    EXPECT_LT(std::fabs(j["final_error_rad"].get<double>()), 5e-4) << j.dump();
+    EXPECT_EQ(j["frames_rejected"], 0);
+    EXPECT_EQ(j["deadline_misses"], 0);
+    EXPECT_GT(j["peak_voltage_V"].get<double>(), 1.0);
+  }
+  EXPECT_GT(ja["bus_load_percent"].get<double>(), 50.0);  // 3 joints on 1 Mbit/s classic CAN
+  for (const char* f : {"telemetry.csv", "plant.csv"}) {
+    const std::string ta = slurp(a / f), tb = slurp(b / f);
+    EXPECT_GT(ta.size(), 100000u) << f;
+    std::size_t i = 0;
+    while (i < ta.size() && i < tb.size() && ta[i] == tb[i]) ++i;
+    EXPECT_TRUE(ta == tb) << f << " differs between two lockstep runs from byte " << i << ": "
+                          << ta.substr(ta.rfind('\n', i) + 1, 120) << " vs "
+                          << tb.substr(tb.rfind('\n', i) + 1, 120);
+  }
+  EXPECT_EQ(ja["joints"], jb["joints"]);
+  // The candump log replays: one line per frame, `(time) iface id#data`.
+  std::ifstream log(a / "candump.log");
+  std::string line;
+  ASSERT_TRUE(std::getline(log, line));
+  EXPECT_EQ(line[0], '(');
+  EXPECT_NE(line.find('#'), std::string::npos);
+}
+
+// The textbook arm, case B: the linear feedforward (28) cuts the error more than tenfold
+// end to end (and in the sim tier, arm_loop_tests, the same case in one process).
+TEST(EndToEnd, TextbookCaseBFeedforwardCutsTheErrorTenfold) {
+  const nlohmann::json ff = run_json("textbook-tra4-b-ff.yaml", out_dir("tb-ff"));
+  const nlohmann::json noff = run_json("textbook-tra4-b-noff.yaml", out_dir("tb-noff"));
+  ASSERT_TRUE(ff.contains("joints") && noff.contains("joints"));
+  for (std::size_t i = 0; i < 2; ++i) {
+    const double e_ff = ff["joints"][i]["max_abs_error_rad"], e_no = noff["joints"][i]["max_abs_error_rad"];
+    EXPECT_GT(e_no / e_ff, 10.0) << "joint " << i + 1 << ": " << e_no << " -> " << e_ff;
+  }
+}
+
+// A 5 kg payload gripped in mid-move: the loops keep the error within the same bound, and
+// the payload is real (the plant's motors carry more current).
+TEST(EndToEnd, PayloadChangeInMidMoveStaysWithinTheBound) {
+  const fs::path d = out_dir("payload");
+  const nlohmann::json j = run_json("puma560-scheme3-payload.yaml", d);
+  ASSERT_TRUE(j.contains("joints"));
+  for (const auto& x : j["joints"]) EXPECT_LT(x["max_abs_error_rad"].get<double>(), 2e-3) << x.dump();
+}
+
+TEST(EndToEnd, BadScenarioNamesTheFileLineAndField) {
+  const fs::path dir = out_dir("bad");
+  fs::create_directories(dir);
+  const fs::path f = dir / "bad.yaml";
+  std::ofstream(f) << "name: bad\nmodel: " << DSERVO_SOURCE_DIR << "/host_sim/models/puma560.yaml\n"
+                   << "duration_s: 1.0\ncontroller: {scheme: 4}\njoints:\n  - joint: 1\n"
+                   << "    trajectory: {q0_rad: 0, q1_rad: 1, duration_s: 1}\n";
+  const Result r = run("run " + f.string() + " --no-plot");
+  EXPECT_EQ(r.status, 2) << r.out;
+  EXPECT_NE(r.out.find("bad.yaml:4"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("controller.scheme"), std::string::npos) << r.out;
+}
+
+// Ctrl-C in mid-run: `dservo run` stops, and none of the processes it started is left.
+TEST(EndToEnd, InterruptLeavesNoOrphans) {
+  const fs::path d = out_dir("interrupt");
+  const std::string bus = "loopback:e2e-int-" + std::to_string(getpid());
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const std::string scen = kScenarios + "puma560-scheme3-ff.yaml", out = d.string();
+    execl(DSERVO_TOOL, DSERVO_TOOL, "run", scen.c_str(), "--bus", bus.c_str(), "--no-plot", "--quiet",
+          "--out", out.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  // Wait until the firmware processes are up, then interrupt.
+  const std::string name = bus.substr(9);
+  for (int i = 0; i < 200 && processes_mentioning(name) < 4; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  EXPECT_GE(processes_mentioning(name), 4);
+  kill(pid, SIGINT);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  EXPECT_TRUE(WIFEXITED(st));
+  EXPECT_NE(WEXITSTATUS(st), 0);
+  for (int i = 0; i < 100 && processes_mentioning(name) > 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  EXPECT_EQ(processes_mentioning(name), 0);
+}
+
+}  // namespace
