@@ -46,3 +46,12 @@ if(DSERVO_VM_TESTS)
     set_tests_properties(VcanVmJointFwObeysNmtStopAndStartOnVcan PROPERTIES RUN_SERIAL TRUE)
   endif()
 endif()
+
+if(DSERVO_VM_TESTS AND TARGET dservo)
+  # The default scenario over real vcan in the guest against the loopback bus on the host:
+  # identical lockstep telemetry, and a bus log that decodes with the DBC.
+  add_test(NAME VcanVmDefaultScenarioMatchesTheLoopbackBusBitForBit
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_vm_test.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  set_tests_properties(VcanVmDefaultScenarioMatchesTheLoopbackBusBitForBit PROPERTIES
+                       LABELS vm TIMEOUT 900 RESOURCE_LOCK vcan_vm RUN_SERIAL TRUE)
+endif()

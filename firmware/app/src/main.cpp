@@ -194,7 +194,9 @@ class App {
         "  \"commands_sent\": %u,\n  \"boot_ups\": %u,\n  \"nmt_commands\": %u,\n"
         "  \"drive_emcy\": %u,\n  \"allocations_after_start\": %ld,\n"
         "  \"max_abs_error_rad\": %.17g,\n  \"rms_error_rad\": %.17g,\n"
-        "  \"final_error_rad\": %.17g,\n  \"peak_voltage_V\": %.17g\n}\n",
+        "  \"final_error_rad\": %.17g,\n  \"peak_voltage_V\": %.17g,\n"
+        "  \"wake_latency_us\": {\"samples\": %llu, \"min\": %.3f, \"mean\": %.3f, "
+        "\"p99_upper\": %.3f, \"max\": %.3f}\n}\n",
         cfg_.joint.joint, cfg_.joint.controller_node_id, cfg_.joint.drive_node_id,
         opt_.lockstep ? "lockstep" : "realtime", static_cast<unsigned long long>(stats_.cycles),
         static_cast<unsigned long long>(stats_.running), c.frames_rejected, f.wrong_crc,
@@ -204,7 +206,10 @@ class App {
         f.ok, f.ok_some_lost, f.lost_frames, f.initial, f.no_new_data, c.bad_feedback_cycles,
         c.deadline_misses, c.faults, faults_by_kind.c_str(), joint::to_string(joint_.fault()),
         joint::to_string(joint_.phase()), c.commands_sent, c.boot_ups, c.nmt_commands, c.drive_emcy,
-        allocations, stats_.max_abs_e, rms, stats_.final_e, stats_.peak_v);
+        allocations, stats_.max_abs_e, rms, stats_.final_e, stats_.peak_v,
+        static_cast<unsigned long long>(wake_.samples()), static_cast<double>(wake_.min_ns()) / 1e3,
+        wake_.mean_ns() / 1e3, static_cast<double>(wake_.quantile_upper_ns(0.99)) / 1e3,
+        static_cast<double>(wake_.max_ns()) / 1e3);
     if (path.empty() || path == "-") {
       std::fputs(buf, stdout);
       return;
@@ -330,6 +335,7 @@ class App {
       }
       do_step(cycle, static_cast<uint32_t>(t.missed));
     }
+    wake_ = timer.latency();  // realtime only: the loop's wake-up latency for the summary
   }
 
   const Options& opt_;
@@ -337,6 +343,7 @@ class App {
   hal::CanBus& bus_;
   J joint_;
   joint::StepOutputs out_;
+  hal::LatencyStats wake_{};
   dp::Frame batch_[kBatch];
   std::size_t n_ = 0;
   uint32_t cycle_ = 0;
