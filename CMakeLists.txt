@@ -8,6 +8,12 @@ option(DSERVO_FIRMWARE_APP "Build the dservo-fw application (needs a POSIX OS)" 
 option(DSERVO_CONTROL_ONLY "Build only the freestanding control core (microcontroller targets)" OFF)
 option(DSERVO_BENCH "Build the benchmarks (needs Google Benchmark)" ON)
 option(DSERVO_VM_TESTS "Register the tests that boot a qemu guest with real vcan" ON)
+# A board build (DSERVO_HOST=OFF) may still build the unit tests of the parts that run on the
+# board (control, trajectory, protocol, joint, hal) and run them under CMAKE_CROSSCOMPILING_EMULATOR.
+option(DSERVO_BOARD_TESTS "Board build: the board's unit tests (GoogleTest built from source)" OFF)
+# The Cortex-M4F build (DSERVO_CONTROL_ONLY) may add the bare-metal conformance program of
+# tests/m4 (the host build runs it under qemu-system-arm).
+option(DSERVO_M4_TESTS "Control-only build: the bare-metal conformance program (tests/m4)" OFF)
 
 set(CMAKE_CXX_STANDARD 17 CACHE STRING "C++ standard of the firmware")
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -34,7 +40,7 @@ if(DSERVO_SANITIZE)
   add_link_options(-fsanitize=${DSERVO_SANITIZE})
 endif()
 
-if(DSERVO_HOST)
+if(DSERVO_HOST OR DSERVO_BOARD_TESTS)
   enable_testing()
 endif()
 
@@ -46,4 +52,30 @@ if(DSERVO_HOST)
   add_subdirectory(host_sim)
   add_subdirectory(tools)
   add_subdirectory(tests)
+elseif(DSERVO_BOARD_TESTS)
+  # Only the test folders that need neither host_sim nor the host tools.
+  set(DSERVO_TEST_DIRS "control;trajectory;protocol;hal;joint")
+  add_subdirectory(tests)
+elseif(DSERVO_CONTROL_ONLY AND DSERVO_M4_TESTS)
+  add_subdirectory(tests/m4)
+endif()
+
+# The firmware of a Linux board (toolchain/linux-board.cmake): linked statically, and every
+# build prints what was linked: its size and its dynamic dependencies (none when static).
+if(TARGET dservo-fw AND CMAKE_CROSSCOMPILING)
+  option(DSERVO_STATIC_FIRMWARE "Link dservo-fw statically" ON)
+  if(DSERVO_STATIC_FIRMWARE)
+    target_link_options(dservo-fw PRIVATE -static)
+  endif()
+  find_program(DSERVO_FILE_TOOL file)
+  set(_report COMMAND ${CMAKE_SIZE} $<TARGET_FILE:dservo-fw>)
+  if(DSERVO_FILE_TOOL)
+    list(APPEND _report COMMAND ${DSERVO_FILE_TOOL} -b $<TARGET_FILE:dservo-fw>)
+  endif()
+  if(CMAKE_READELF)
+    list(APPEND _report COMMAND ${CMAKE_COMMAND} -E echo "dynamic section (empty when static):"
+         COMMAND ${CMAKE_READELF} -d $<TARGET_FILE:dservo-fw>)
+  endif()
+  add_custom_target(dservo_fw_report ALL ${_report} DEPENDS dservo-fw
+                    COMMENT "dservo-fw for ${CMAKE_SYSTEM_PROCESSOR}: size and dependencies" VERBATIM)
 endif()

@@ -32,3 +32,37 @@ foreach(dir ${DSERVO_TEST_DIRS})
     add_subdirectory(${dir})
   endif()
 endforeach()
+
+# Cross tests (tests/m4, tests/boards): the Cortex-M4F and the Linux boards' builds of this
+# source tree (ExternalProject, under cross/ of this build) run under qemu against the host.
+# Off by default, so that a host build stays what it was (tools/check.sh turns it on); ON with a
+# tool missing is an error. DSERVO_CROSS_BOARDS: the Linux boards of tests/boards.
+find_program(DSERVO_ARM_NONE_EABI_GXX arm-none-eabi-g++)
+find_program(DSERVO_QEMU_SYSTEM_ARM qemu-system-arm)
+find_program(DSERVO_AARCH64_GXX aarch64-linux-gnu-g++)
+find_program(DSERVO_ARMHF_GXX arm-linux-gnueabihf-g++)
+find_program(DSERVO_QEMU_AARCH64 qemu-aarch64-static)
+find_program(DSERVO_QEMU_ARM qemu-arm-static)
+set(_cross_missing "")
+foreach(v DSERVO_ARM_NONE_EABI_GXX DSERVO_QEMU_SYSTEM_ARM DSERVO_AARCH64_GXX DSERVO_ARMHF_GXX
+          DSERVO_QEMU_AARCH64 DSERVO_QEMU_ARM)
+  if(NOT ${v})
+    list(APPEND _cross_missing ${v})
+  endif()
+endforeach()
+foreach(t aarch64-linux-gnu arm-linux-gnueabihf)
+  if(NOT EXISTS ${PROJECT_SOURCE_DIR}/build/board-libs/${t}/usr/lib/${t}/libyaml-cpp.a)
+    list(APPEND _cross_missing "build/board-libs/${t} (toolchain/board-libs.sh)")
+  endif()
+endforeach()
+option(DSERVO_CROSS_TESTS "Cortex-M4F and Linux-board builds run under qemu against the host" OFF)
+set(DSERVO_CROSS_BOARDS "aarch64-linux-gnu;arm-linux-gnueabihf" CACHE STRING
+    "Linux boards whose dservo-fw tests/boards runs against the host's simulator")
+if(DSERVO_CROSS_TESTS)
+  if(_cross_missing)
+    message(FATAL_ERROR "DSERVO_CROSS_TESTS=ON but missing: ${_cross_missing} "
+                        "(tools/install-deps.sh --all; toolchain/board-libs.sh)")
+  endif()
+  add_subdirectory(m4)
+  add_subdirectory(boards)
+endif()
