@@ -7,8 +7,18 @@ jobs=$(nproc)
 
 tools/install-deps.sh --all
 
-echo "== host build (release preset)"
-cmake --preset release >/dev/null
+# The Linux boards that are cross-built and tested (toolchain/README.md). armhf is left out
+# until hal/loopback/bus_model.cpp:181 and firmware/app/src/config.cpp:330-338 compile for a
+# 32-bit target (-Wconversion/-Wsign-conversion with a 32-bit size_t and long); then add
+# "armhf" here and arm-linux-gnueabihf below.
+boards=(aarch64)
+cross_boards="aarch64-linux-gnu"
+
+echo "== board libraries (Debian's libyaml-cpp-dev of each board architecture, unpacked)"
+toolchain/board-libs.sh
+
+echo "== host build (release preset; with the Cortex-M4F and board builds of tests/m4, tests/boards)"
+cmake --preset release -DDSERVO_CROSS_TESTS=ON -DDSERVO_CROSS_BOARDS="$cross_boards" >/dev/null
 cmake --build --preset release -j"$jobs"
 
 echo "== vm tier: prepare the qemu guest with Debian's kernel (real SocketCAN)"
@@ -17,7 +27,16 @@ tests/vm/vcan-vm.sh --setup
 echo "== host tests: all tiers (unit, sim, integration, vm)"
 ctest --preset release -j"$jobs"
 
+for b in "${boards[@]}"; do
+  echo "== $b board build: dservo-fw, hal and the board's unit tests under qemu-user"
+  cmake --preset "$b" >/dev/null
+  cmake --build --preset "$b" -j"$jobs"
+  ctest --preset "$b" -j"$jobs"
+done
+
 echo "== Cortex-M4F control core (arm-none-eabi)"
 cmake --preset cortex-m4f >/dev/null
 cmake --build --preset cortex-m4f -j"$jobs"
 cmake --build --preset cortex-m4f --target dservo_control_size
+echo "== Cortex-M4F: one joint's control core in an image, and the stack of one tick"
+cmake --build build/release/cross/cortex-m4f --target dservo_m4_size_report dservo_m4_stack_report

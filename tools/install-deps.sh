@@ -3,6 +3,8 @@
 # Usage: tools/install-deps.sh [--all]   (as root, or with sudo available)
 # Without --all it installs only what the host build and its tests need; --all adds the
 # cross toolchains and emulators of the board builds and the qemu guest of the vm tier.
+# The boards' own libraries are not installed here (they would replace the host's):
+# toolchain/board-libs.sh unpacks them into the build tree.
 set -euo pipefail
 
 host_pkgs=(
@@ -14,7 +16,7 @@ host_pkgs=(
 board_pkgs=(
   gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib qemu-system-arm
   g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user-static
-  qemu-system-x86 busybox-static cpio kmod xz-utils
+  qemu-system-x86 busybox-static cpio kmod xz-utils file
 )
 
 pkgs=("${host_pkgs[@]}")

@@ -22,13 +22,38 @@ if(CMAKE_SYSTEM_NAME STREQUAL "Generic")
                ${CMAKE_CURRENT_SOURCE_DIR}/mps2-an386.ld)
   find_package(Python3 COMPONENTS Interpreter)
   if(Python3_FOUND)
-    # Worst stack of one tick: servo_apply<S> and everything it calls, from the .ci call graphs.
+    # Worst stack of one tick: servo_apply<S> and everything it calls, from the .ci call graphs
+    # (and the library routines it calls, from the program's disassembly).
     add_custom_target(dservo_m4_stack_report
       COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/stack_report.py
               $<TARGET_FILE_DIR:dservo_control>/CMakeFiles/dservo_control.dir/src
-      DEPENDS dservo_control VERBATIM
+              $<TARGET_FILE:dservo_m4_conformance>
+      DEPENDS dservo_control dservo_m4_conformance VERBATIM
       COMMENT "Stack of one tick (servo_apply) on the Cortex-M4F")
   endif()
+
+  # Size of one joint's control core in an image: each variant minus the empty image.
+  set(_sizes "")
+  foreach(v empty fixed float fixed_design float_design)
+    add_executable(dservo_m4_one_joint_${v} startup.c one_joint.cpp)
+    set_target_properties(dservo_m4_one_joint_${v} PROPERTIES SUFFIX ".elf")
+    target_link_libraries(dservo_m4_one_joint_${v} PRIVATE dservo_control dservo_freestanding)
+    target_compile_definitions(dservo_m4_one_joint_${v} PRIVATE DSERVO_M4_NO_SEMIHOSTING
+      $<$<STREQUAL:${v},fixed>:DSERVO_M4_SET=2> $<$<STREQUAL:${v},float>:DSERVO_M4_SET=0>
+      $<$<STREQUAL:${v},fixed_design>:DSERVO_M4_SET=2;DSERVO_M4_DESIGN>
+      $<$<STREQUAL:${v},float_design>:DSERVO_M4_SET=0;DSERVO_M4_DESIGN>)
+    target_link_options(dservo_m4_one_joint_${v} PRIVATE
+      -nostartfiles -T${CMAKE_CURRENT_SOURCE_DIR}/mps2-an386.ld --specs=nano.specs
+      --specs=nosys.specs -Wl,--gc-sections)
+    list(APPEND _sizes $<TARGET_FILE:dservo_m4_one_joint_${v}>)
+  endforeach()
+  set_source_files_properties(one_joint.cpp PROPERTIES COMPILE_OPTIONS
+    "$<TARGET_PROPERTY:dservo_warnings,INTERFACE_COMPILE_OPTIONS>")
+  add_custom_target(dservo_m4_size_report
+    COMMAND ${CMAKE_SIZE} ${_sizes}
+    DEPENDS dservo_m4_one_joint_empty dservo_m4_one_joint_fixed dservo_m4_one_joint_float
+            dservo_m4_one_joint_fixed_design dservo_m4_one_joint_float_design
+    COMMENT "One joint's control core in a Cortex-M4F image (subtract the empty image)")
   return()
 endif()
 

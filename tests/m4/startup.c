@@ -7,7 +7,9 @@
 extern uint32_t __data_load, __data_start, __data_end, __bss_start, __bss_end;
 extern uint32_t __stack_top;
 extern void __libc_init_array(void);
+#ifndef DSERVO_M4_NO_SEMIHOSTING
 extern void initialise_monitor_handles(void);
+#endif
 extern void exit(int status) __attribute__((noreturn));
 extern int main(int argc, char** argv);
 
@@ -26,7 +28,9 @@ void reset_entry(void) {
   volatile uint32_t* const cpacr = (volatile uint32_t*)0xE000ED88u;
   *cpacr |= 0xFu << 20;
   __asm__ volatile("dsb\n\tisb" ::: "memory");
+#ifndef DSERVO_M4_NO_SEMIHOSTING
   initialise_monitor_handles();
+#endif
   __libc_init_array();
   exit(main(0, 0));
 }
