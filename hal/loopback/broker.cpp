@@ -73,6 +73,9 @@ struct LoopbackBroker::Impl {
     bool own = false;
     bool fd_frames = false;
     bool monitor = false;
+    // The node's acceptance filters, applied here so that a node is not woken for frames it
+    // would throw away (the node applies them again: same semantics either way).
+    CanFilterTable filters;
   };
   static constexpr std::size_t kMaxClients = 64;
   static constexpr std::size_t kDeliveryBatch = 256;
@@ -144,6 +147,10 @@ struct LoopbackBroker::Impl {
       (void)::send(c.fd, ack, sizeof(ack), MSG_DONTWAIT | MSG_NOSIGNAL);
       return;
     }
+    if (type == wire::kFilters && c.hello) {
+      if (!wire::decode_filters(buf, n, c.filters)) ++rejected;
+      return;
+    }
     if (type == wire::kStatsRequest && n == wire::kHeaderSize) {
       std::uint8_t out[wire::kStatsRecord];
       wire::encode_stats(merged(), out);
@@ -163,6 +170,7 @@ struct LoopbackBroker::Impl {
       if (c.fd < 0 || !c.hello || c.monitor) continue;
       if (c.tag == d.source && !c.own) continue;
       if (is_fd && !c.fd_frames) continue;
+      if (!c.filters.accepts(f)) continue;
       const ssize_t n = ::send(c.fd, buf, size, MSG_DONTWAIT | MSG_NOSIGNAL);
       if (n == static_cast<ssize_t>(size)) {
         ++deliveries;

@@ -152,7 +152,11 @@ class LoopbackNode final : public CanBus {
 
   Status set_filters(const CanFilterTable& filters) noexcept override {
     filters_ = filters;
-    return Status::ok;
+    // Tell the broker too, so it does not wake this node for frames the table drops.
+    std::uint8_t buf[wire::kMaxFiltersRecord];
+    const std::size_t size = wire::encode_filters(filters, buf);
+    const ssize_t n = ::send(fd_, buf, size, MSG_NOSIGNAL);
+    return n == static_cast<ssize_t>(size) ? Status::ok : Status::io_error;
   }
   CanBusState state() const noexcept override { return state_; }
   CanErrorCounters counters() const noexcept override { return counters_; }

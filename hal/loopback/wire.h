@@ -20,7 +20,8 @@ enum Type : std::uint8_t {
   kHelloAck = 2,
   kFrame = 3,
   kStatsRequest = 4,
-  kStatsReply = 5
+  kStatsReply = 5,
+  kFilters = 6  // a node's acceptance filters, applied by the broker before it delivers
 };
 
 inline constexpr std::uint32_t kHelloOwn = 0x1;      // deliver my own frames back to me
@@ -32,8 +33,13 @@ inline constexpr std::size_t kFrameFixedSize = 16;
 inline constexpr std::size_t kMaxFrameRecord = kHeaderSize + kFrameFixedSize + kCanFdMaxLen;
 inline constexpr std::size_t kStatsFields = 11 + kFaultKinds;
 inline constexpr std::size_t kStatsRecord = kHeaderSize + 8 * kStatsFields;
+inline constexpr std::size_t kFilterEntrySize = 12;
+inline constexpr std::size_t kMaxFiltersRecord = kHeaderSize + 4 + kCanMaxFilters * kFilterEntrySize;
 inline constexpr std::size_t kMaxRecord =
-    kStatsRecord > kMaxFrameRecord ? kStatsRecord : kMaxFrameRecord;
+    (kStatsRecord > kMaxFrameRecord ? kStatsRecord : kMaxFrameRecord) > kMaxFiltersRecord
+        ? (kStatsRecord > kMaxFrameRecord ? kStatsRecord : kMaxFrameRecord)
+        : kMaxFiltersRecord;
+
 
 inline void put_header(std::uint8_t* buf, std::size_t length, std::uint8_t type) {
   const auto len16 = static_cast<std::uint16_t>(length);
@@ -118,5 +124,38 @@ inline bool decode_stats(const std::uint8_t* buf, std::size_t n, BusStats& s) {
 
 // "@dservo-canbus.NAME" in the abstract namespace; returns the address length.
 std::size_t make_address(const std::string& name, void* sockaddr_un_out);
+
+inline std::size_t encode_filters(const CanFilterTable& t, std::uint8_t* buf) {
+  const std::size_t size = kHeaderSize + 4 + t.size() * kFilterEntrySize;
+  put_header(buf, size, kFilters);
+  const auto count = static_cast<std::uint32_t>(t.size());
+  std::memcpy(buf + kHeaderSize, &count, 4);
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    std::uint8_t* p = buf + kHeaderSize + 4 + i * kFilterEntrySize;
+    std::memcpy(p, &t[i].id, 4);
+    std::memcpy(p + 4, &t[i].mask, 4);
+    p[8] = t[i].flags;
+    p[9] = p[10] = p[11] = 0;
+  }
+  return size;
+}
+
+inline bool decode_filters(const std::uint8_t* buf, std::size_t n, CanFilterTable& t) {
+  if (n < kHeaderSize + 4) return false;
+  std::uint32_t count = 0;
+  std::memcpy(&count, buf + kHeaderSize, 4);
+  if (count > kCanMaxFilters || n != kHeaderSize + 4 + count * kFilterEntrySize) return false;
+  CanFilterTable out;
+  for (std::size_t i = 0; i < count; ++i) {
+    const std::uint8_t* p = buf + kHeaderSize + 4 + i * kFilterEntrySize;
+    CanFilter f;
+    std::memcpy(&f.id, p, 4);
+    std::memcpy(&f.mask, p + 4, 4);
+    f.flags = p[8];
+    if (out.add(f) != Status::ok) return false;
+  }
+  t = out;
+  return true;
+}
 
 }  // namespace dservo::hal::wire

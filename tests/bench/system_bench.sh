@@ -26,7 +26,7 @@ for j in 1 2 3; do
   "$py" -c "import json,sys; w=json.load(open(sys.argv[1]))['wake_latency_us']; print(f'   dservo-fw joint $j: min {w[\"min\"]:.0f}  mean {w[\"mean\"]:.0f}  p99 <= {w[\"p99_upper\"]:.0f}  max {w[\"max\"]:.0f}  ({w[\"samples\"]} wake-ups)')" "$work/rt/fw$j-summary.json"
 done
 if command -v cyclictest > /dev/null; then
-  cyclictest -m -n -i 1000 -l 2000 -t 1 -q 2> /dev/null | sed -n 's/.*Min: *\([0-9]*\) Act: *[0-9]* Avg: *\([0-9]*\) Max: *\([0-9]*\).*/   cyclictest:        min \1  mean \2  max \3  (2000 wake-ups)/p'
+  cyclictest -m -i 1000 -l 2000 -t 1 -q 2> /dev/null | sed -n 's/.*Min: *\([0-9]*\) Act: *[0-9]* Avg: *\([0-9]*\) Max: *\([0-9]*\).*/   cyclictest:        min \1  mean \2  max \3  (2000 wake-ups)/p'
 else
   echo "   cyclictest: not installed (apt-get install rt-tests)"
 fi

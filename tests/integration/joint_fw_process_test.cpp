@@ -211,7 +211,11 @@ TEST_F(JointFwProcesses, RealtimeOneKilohertzForTenSecondsLosesNoFrame) {
   // Every feedback frame the drive sent reached the firmware's checker, in sequence.
   const double received = r.fw.at("feedback.ok") + r.fw.at("feedback.ok_some_lost") +
                           r.fw.at("feedback.initial") + r.fw.at("frames_rejected.total");
-  EXPECT_EQ(received, r.drive.at("tpdo1_sent"));
+  // Both run on their own timers: the drive's last frame may still be on its way when the
+  // firmware ends its last cycle. Nothing is lost inside the stream (no gap in the alive
+  // counters, nothing rejected).
+  EXPECT_LE(r.drive.at("tpdo1_sent") - received, 1);
+  EXPECT_GE(r.drive.at("tpdo1_sent") - received, 0);
   EXPECT_EQ(r.fw.at("feedback.lost_frames"), 0);
   EXPECT_EQ(r.fw.at("frames_rejected.total"), 0);
   // ... and every command reached the drive in sequence.
