@@ -5,5 +5,7 @@
 set(CMAKE_SYSTEM_PROCESSOR armv7l)
 set(DSERVO_TRIPLET arm-linux-gnueabihf)
 set(DSERVO_QEMU_USER qemu-arm-static)
-set(DSERVO_BOARD_FLAGS "")
+# -Wno-psabi: GCC notes on every std::vector<T>::iterator parameter that its passing changed in
+# GCC 7.1; only code built with older compilers could mind, and none is linked here.
+set(DSERVO_BOARD_FLAGS "-Wno-psabi")
 include(${CMAKE_CURRENT_LIST_DIR}/linux-board.cmake)
