@@ -177,7 +177,7 @@ void BusModel::submit(const CanFrame& frame_in, int source, TimeNs now) noexcept
       case FaultKind::corrupt:
         if (frame.len == 0) break;
         {
-          const std::uint64_t bit = next_random() % (8u * frame.len);
+          const auto bit = static_cast<std::size_t>(next_random() % (8u * frame.len));
           frame.data[bit / 8] = static_cast<std::uint8_t>(frame.data[bit / 8] ^ (1u << (bit % 8)));
         }
         ++stats_.injected[static_cast<std::size_t>(FaultKind::corrupt)];

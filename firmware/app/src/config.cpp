@@ -327,15 +327,15 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
              {"feedback_missing_cycles", "drive_boot_cycles", "sdo_cycles", "start_cycles",
               "enable_cycles", "drive_heartbeat_ms"});
       c.feedback_missing_cycles = static_cast<uint32_t>(r.integer(
-          t, "timeouts", "feedback_missing_cycles", 1, 100000, c.feedback_missing_cycles));
+          t, "timeouts", "feedback_missing_cycles", 1, 100000, static_cast<long>(c.feedback_missing_cycles)));
       c.drive_boot_timeout_cycles = static_cast<uint32_t>(
-          r.integer(t, "timeouts", "drive_boot_cycles", 1, 10000000, c.drive_boot_timeout_cycles));
+          r.integer(t, "timeouts", "drive_boot_cycles", 1, 10000000, static_cast<long>(c.drive_boot_timeout_cycles)));
       c.sdo_timeout_cycles = static_cast<uint32_t>(
-          r.integer(t, "timeouts", "sdo_cycles", 1, 10000000, c.sdo_timeout_cycles));
+          r.integer(t, "timeouts", "sdo_cycles", 1, 10000000, static_cast<long>(c.sdo_timeout_cycles)));
       c.start_timeout_cycles = static_cast<uint32_t>(
-          r.integer(t, "timeouts", "start_cycles", 1, 10000000, c.start_timeout_cycles));
+          r.integer(t, "timeouts", "start_cycles", 1, 10000000, static_cast<long>(c.start_timeout_cycles)));
       c.enable_timeout_cycles = static_cast<uint32_t>(
-          r.integer(t, "timeouts", "enable_cycles", 1, 10000000, c.enable_timeout_cycles));
+          r.integer(t, "timeouts", "enable_cycles", 1, 10000000, static_cast<long>(c.enable_timeout_cycles)));
       c.drive_heartbeat_timeout_ms =
           static_cast<uint32_t>(r.integer(t, "timeouts", "drive_heartbeat_ms", 0, 60000, 0));
     }

@@ -190,12 +190,13 @@ ServoOutput<S> servo_apply(const ServoConfig<S>& c, ServoState<S>& st,
   if constexpr (!S::kFixed) {
     // Reject non-finite inputs before they reach the state (fixed-point inputs are finite by
     // construction; the conversion at the boundary rejects NaN there).
-    const double xs[] = {to_real(in.ref.theta_d_rad),      to_real(in.ref.theta_dot_d_rad_s),
-                         to_real(in.ref.theta_ddot_d_rad_s2), to_real(in.ref.theta_dddot_d_rad_s3),
-                         to_real(in.theta_rad),            to_real(in.theta_dot_rad_s),
-                         to_real(in.d_hat_Nm)};
-    for (double x : xs) {
-      if (!is_finite(x)) {
+    // In the set's own type: on a single-precision FPU a detour through double would be
+    // software arithmetic on every tick.
+    using R = typename S::real;
+    const R xs[] = {in.ref.theta_d_rad, in.ref.theta_dot_d_rad_s, in.ref.theta_ddot_d_rad_s2,
+                    in.ref.theta_dddot_d_rad_s3, in.theta_rad, in.theta_dot_rad_s, in.d_hat_Nm};
+    for (R x : xs) {
+      if (!(x == x && x - x == R(0))) {
         out.valid = false;
         return out;
       }
