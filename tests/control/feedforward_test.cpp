@@ -13,16 +13,9 @@ using namespace dservo::control;
 using S = FloatScalars<double>;
 
 Design design_for(Scheme s) {
-  const MotorData m{10.0, 2.0, 2.0, 0.01, 100.0, 100.0, 1.0};  // T_m = 0.05 s, k_m = 0.5
-  DesignSpec sp;
-  sp.scheme = s;
-  sp.omega_n_rad_s = s == Scheme::kPosition ? 20.0 : 10.0;
-  sp.zeta = s == Scheme::kPosition ? 0.0 : 0.8;
-  sp.T_P_s = 0.5;
-  sp.X_R = 800.0;
-  const DesignResult r = design_gains(m, sp);
-  EXPECT_TRUE(r.ok());
-  return r.design;
+  const Design d = test::reference_design(s);
+  EXPECT_GT(d.K_P, 0.0);
+  return d;
 }
 
 double tracking_error(Scheme s, bool ff) {

@@ -67,16 +67,7 @@ TEST(FixedPoint, ProductsRoundAndSaturateInTheResultFormat) {
   EXPECT_EQ(mul<Q64<40>>(QGain::from_double(1e30), x).raw, INT64_MAX);
 }
 
-Design scheme_design(Scheme s) {
-  const MotorData m{10.0, 2.0, 2.0, 0.01, 100.0, 100.0, 1.0};
-  DesignSpec sp;
-  sp.scheme = s;
-  sp.omega_n_rad_s = s == Scheme::kPosition ? 20.0 : 10.0;
-  sp.zeta = s == Scheme::kPosition ? 0.0 : 0.8;
-  sp.T_P_s = 0.5;
-  sp.X_R = 800.0;
-  return design_gains(m, sp).design;
-}
+Design scheme_design(Scheme s) { return test::reference_design(s); }
 
 template <class S>
 ServoConfig<S> scheme_config(const Design& d, bool ff) {

@@ -17,28 +17,18 @@
 
 #include <nlohmann/json.hpp>
 
+#include "run_command.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
 
 const std::string kScenarios = std::string(DSERVO_SOURCE_DIR) + "/host_sim/scenarios/";
 
-struct Result {
-  int status = -1;
-  std::string out;
-};
+using Result = dservo::test::CommandResult;
 
 Result run(const std::string& args) {
-  const std::string cmd = std::string(DSERVO_TOOL) + " " + args + " 2>&1";
-  Result r;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  std::size_t n = 0;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
+  return dservo::test::run_command(std::string(DSERVO_TOOL) + " " + args);
 }
 
 std::string slurp(const fs::path& p) {
@@ -55,7 +45,8 @@ fs::path out_dir(const std::string& name) {
 }
 
 nlohmann::json run_json(const std::string& scenario, const fs::path& out) {
-  const Result r = run("run " + kScenarios + scenario + " --json --no-plot --quiet --out " + out.string());
+  const Result r =
+      run("run " + kScenarios + scenario + " --json --no-plot --quiet --out " + out.string());
   EXPECT_EQ(r.status, 0) << r.out;
   const auto brace = r.out.find('{');
   if (r.status != 0 || brace == std::string::npos) return nlohmann::json::object();
@@ -71,7 +62,8 @@ int processes_mentioning(const std::string& needle) {
     const std::string pid = e->d_name;
     if (pid.find_first_not_of("0123456789") != std::string::npos) continue;
     std::string cmd = slurp(fs::path("/proc") / pid / "cmdline");
-    for (char& c : cmd) if (c == '\0') c = ' ';
+    for (char& c : cmd)
+      if (c == '\0') c = ' ';
     if (cmd.find(needle) != std::string::npos && cmd.find("dservo") != std::string::npos) ++n;
   }
   closedir(d);
@@ -121,7 +113,8 @@ TEST(EndToEnd, TextbookCaseBFeedforwardCutsTheErrorTenfold) {
   const nlohmann::json noff = run_json("textbook-tra4-b-noff.yaml", out_dir("tb-noff"));
   ASSERT_TRUE(ff.contains("joints") && noff.contains("joints"));
   for (std::size_t i = 0; i < 2; ++i) {
-    const double e_ff = ff["joints"][i]["max_abs_error_rad"], e_no = noff["joints"][i]["max_abs_error_rad"];
+    const double e_ff = ff["joints"][i]["max_abs_error_rad"],
+                 e_no = noff["joints"][i]["max_abs_error_rad"];
     EXPECT_GT(e_no / e_ff, 10.0) << "joint " << i + 1 << ": " << e_no << " -> " << e_ff;
   }
 }
@@ -132,7 +125,8 @@ TEST(EndToEnd, PayloadChangeInMidMoveStaysWithinTheBound) {
   const fs::path d = out_dir("payload");
   const nlohmann::json j = run_json("puma560-scheme3-payload.yaml", d);
   ASSERT_TRUE(j.contains("joints"));
-  for (const auto& x : j["joints"]) EXPECT_LT(x["max_abs_error_rad"].get<double>(), 2e-3) << x.dump();
+  for (const auto& x : j["joints"])
+    EXPECT_LT(x["max_abs_error_rad"].get<double>(), 2e-3) << x.dump();
 }
 
 TEST(EndToEnd, BadScenarioNamesTheFileLineAndField) {
@@ -156,20 +150,22 @@ TEST(EndToEnd, InterruptLeavesNoOrphans) {
   ASSERT_GE(pid, 0);
   if (pid == 0) {
     const std::string scen = kScenarios + "puma560-scheme3-ff.yaml", out = d.string();
-    execl(DSERVO_TOOL, DSERVO_TOOL, "run", scen.c_str(), "--bus", bus.c_str(), "--no-plot", "--quiet",
-          "--out", out.c_str(), static_cast<char*>(nullptr));
+    execl(DSERVO_TOOL, DSERVO_TOOL, "run", scen.c_str(), "--bus", bus.c_str(), "--no-plot",
+          "--quiet", "--out", out.c_str(), static_cast<char*>(nullptr));
     _exit(127);
   }
   // Wait until the firmware processes are up, then interrupt.
   const std::string name = bus.substr(9);
-  for (int i = 0; i < 200 && processes_mentioning(name) < 4; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  for (int i = 0; i < 200 && processes_mentioning(name) < 4; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
   EXPECT_GE(processes_mentioning(name), 4);
   kill(pid, SIGINT);
   int st = 0;
   waitpid(pid, &st, 0);
   EXPECT_TRUE(WIFEXITED(st));
   EXPECT_NE(WEXITSTATUS(st), 0);
-  for (int i = 0; i < 100 && processes_mentioning(name) > 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  for (int i = 0; i < 100 && processes_mentioning(name) > 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
   EXPECT_EQ(processes_mentioning(name), 0);
 }
 

@@ -20,7 +20,7 @@
 namespace dservo::test {
 
 struct Motor {
-  double k_m = 0.5;   // rad/(V s)
+  double k_m = 0.5;  // rad/(V s)
   double T_m_s = 0.05;
   double Rd_V_per_Nm = 5.0;  // R_a/k_t
 };
@@ -29,7 +29,8 @@ struct Trace {
   std::vector<double> t_s, theta_rad, theta_d_rad, v_V, theta_ddot_f;
   double max_abs_error() const {
     double m = 0;
-    for (size_t i = 0; i < t_s.size(); ++i) m = std::fmax(m, std::fabs(theta_d_rad[i] - theta_rad[i]));
+    for (size_t i = 0; i < t_s.size(); ++i)
+      m = std::fmax(m, std::fabs(theta_d_rad[i] - theta_rad[i]));
     return m;
   }
 };
@@ -58,8 +59,8 @@ control::ServoInput<S> make_input(const RefSample& r, double theta, double omega
 // Runs the servo for t_end seconds from rest at theta0 = ref(0).q. d_hat(t) is what the
 // model-based feedforward would supply (nullptr: none).
 template <class S>
-Trace run_servo(const control::ServoConfig<S>& cfg, const Motor& m, double period_s,
-                double t_end_s, const RefFn& ref, const DistFn& dist, const DistFn& d_hat = nullptr,
+Trace run_servo(const control::ServoConfig<S>& cfg, const Motor& m, double period_s, double t_end_s,
+                const RefFn& ref, const DistFn& dist, const DistFn& d_hat = nullptr,
                 int substeps = 100) {
   using namespace control;
   ServoState<S> st;
@@ -81,7 +82,9 @@ Trace run_servo(const control::ServoConfig<S>& cfg, const Motor& m, double perio
     tr.theta_ddot_f.push_back(to_real(out.filter.theta_ddot_rad_s2));
     for (int j = 0; j < substeps; ++j) {
       const double ts = t + j * h;
-      auto f = [&](double tt, double w) { return (m.k_m * (v - m.Rd_V_per_Nm * dist(tt)) - w) / m.T_m_s; };
+      auto f = [&](double tt, double w) {
+        return (m.k_m * (v - m.Rd_V_per_Nm * dist(tt)) - w) / m.T_m_s;
+      };
       const double k1t = om, k1w = f(ts, om);
       const double k2t = om + 0.5 * h * k1w, k2w = f(ts + 0.5 * h, om + 0.5 * h * k1w);
       const double k3t = om + 0.5 * h * k2w, k3w = f(ts + 0.5 * h, om + 0.5 * h * k2w);
@@ -139,6 +142,24 @@ inline double tail_time_constant(const std::vector<double>& t, const std::vector
   }
   const double slope = (n * sxy - sx * sy) / (n * sxx - sx * sx);
   return -1.0 / slope;
+}
+
+}  // namespace dservo::test
+
+namespace dservo::test {
+
+// The reference design of the control tests: the textbook drive (R_a 10, k_t 2, k_v 2,
+// I_m 0.01, k_r 100, b_avg 100: T_m = 0.05 s, k_m = 0.5); scheme 1 with T_P = 0.5 s and
+// omega_n = 20 rad/s, schemes 2 and 3 with omega_n = 10 rad/s, zeta = 0.8 (scheme 3: X_R = 800).
+inline control::Design reference_design(control::Scheme s) {
+  const control::MotorData m{10.0, 2.0, 2.0, 0.01, 100.0, 100.0, 1.0};
+  control::DesignSpec sp;
+  sp.scheme = s;
+  sp.omega_n_rad_s = s == control::Scheme::kPosition ? 20.0 : 10.0;
+  sp.zeta = s == control::Scheme::kPosition ? 0.0 : 0.8;
+  sp.T_P_s = 0.5;
+  sp.X_R = 800.0;
+  return control::design_gains(m, sp).design;
 }
 
 }  // namespace dservo::test

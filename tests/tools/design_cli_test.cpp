@@ -7,24 +7,14 @@
 
 #include <nlohmann/json.hpp>
 
+#include "run_command.hpp"
+
 namespace {
 
-struct ToolRun {
-  int status = -1;
-  std::string out;
-};
+using ToolRun = dservo::test::CommandResult;
 
 ToolRun run(const std::string& args) {
-  const std::string cmd = std::string(DSERVO_TOOL) + " design " + args + " 2>&1";
-  ToolRun r;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  std::size_t n = 0;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
+  return dservo::test::run_command(std::string(DSERVO_TOOL) + " design " + args);
 }
 
 const std::string kDrive = "--Ra 10 --kt 2 --kv 2 --Im 0.01 --kr 100 --b-avg 50 ";
@@ -43,8 +33,8 @@ TEST(DesignTool, Scheme2JsonFollowsEquations15And16) {
   EXPECT_DOUBLE_EQ(j["T_V_s"].get<double>(), T_m);
   EXPECT_DOUBLE_EQ(j["X_R"].get<double>(), K_P * K_V);
   EXPECT_DOUBLE_EQ(j["T_R_s"].get<double>(), 1 / 8.0);
-  for (const char* k : {"scheme", "k_m", "T_m_s", "K_P", "K_V", "T_V_s", "k_TP", "k_TV", "omega_n_rad_s",
-                        "zeta", "X_R", "T_R_s"}) {
+  for (const char* k : {"scheme", "k_m", "T_m_s", "K_P", "K_V", "T_V_s", "k_TP", "k_TV",
+                        "omega_n_rad_s", "zeta", "X_R", "T_R_s"}) {
     EXPECT_TRUE(j.contains(k)) << k;
   }
   EXPECT_FALSE(j.contains("K_A"));
@@ -55,7 +45,8 @@ TEST(DesignTool, Scheme3JsonFollowsEquations24To26) {
   const ToolRun r = run("--scheme 3 " + kDrive + "--wn 10 --zeta 0.7 --xr 2000 --json");
   ASSERT_EQ(r.status, 0) << r.out;
   const auto j = nlohmann::json::parse(r.out);
-  const double k_m = 0.5, K_P = 10 / (2 * 0.7), K_A = (k_m * 2000 / 100 - 1) / k_m, K_V = 2000 / (K_P * K_A);
+  const double k_m = 0.5, K_P = 10 / (2 * 0.7), K_A = (k_m * 2000 / 100 - 1) / k_m,
+               K_V = 2000 / (K_P * K_A);
   EXPECT_DOUBLE_EQ(j["K_P"].get<double>(), K_P);
   EXPECT_DOUBLE_EQ(j["K_A"].get<double>(), K_A);
   EXPECT_NEAR(j["K_V"].get<double>(), K_V, 1e-12);
@@ -79,7 +70,8 @@ TEST(DesignTool, BadOrMissingInputNamesTheFlagAndRangeWithStatus2) {
   const Case cases[] = {
       {"--scheme 2 --Ra 10 --kt 2 --kv 2 --Im 0.01 --kr 100 --wn 5 --zeta 0.5", "--b-avg", ">= 0"},
       {"--scheme 2 " + kDrive + "--wn 5", "--zeta", "> 0"},
-      {"--scheme 2 --Ra -3 --kt 2 --kv 2 --Im 0.01 --kr 100 --b-avg 50 --wn 5 --zeta 0.5", "--Ra", "> 0"},
+      {"--scheme 2 --Ra -3 --kt 2 --kv 2 --Im 0.01 --kr 100 --b-avg 50 --wn 5 --zeta 0.5", "--Ra",
+       "> 0"},
       {"--scheme 3 " + kDrive + "--wn 10 --zeta 0.7 --xr 100", "--xr", "omega_n^2/k_m = 200"},
       {"--scheme 5 " + kDrive + "--wn 10 --zeta 0.7", "--scheme", "{1,2,3}"},
       {"--scheme 2 " + kDrive + "--wn abc --zeta 0.7", "--wn", ""},
