@@ -7,12 +7,11 @@ jobs=$(nproc)
 
 tools/install-deps.sh --all
 
-# The Linux boards that are cross-built and tested (toolchain/README.md). armhf is left out
-# until hal/loopback/bus_model.cpp:181 and firmware/app/src/config.cpp:330-338 compile for a
-# 32-bit target (-Wconversion/-Wsign-conversion with a 32-bit size_t and long); then add
-# "armhf" here and arm-linux-gnueabihf below.
-boards=(aarch64)
-cross_boards="aarch64-linux-gnu"
+# The Linux boards that are cross-built and tested (toolchain/README.md): each board preset
+# (unit tests under qemu-user) and, in the host build, its dservo-fw against the native
+# simulator (tests/boards).
+boards=(aarch64 armhf)
+cross_boards="aarch64-linux-gnu;arm-linux-gnueabihf"
 
 echo "== board libraries (Debian's libyaml-cpp-dev of each board architecture, unpacked)"
 toolchain/board-libs.sh
