@@ -49,3 +49,16 @@ foreach(scen textbook-tra4-scheme1-ff textbook-tra4-scheme3-ff)
   set_tests_properties(BoardFirmwareUnderQemuReproducesTheNativeRun.${scen} PROPERTIES
     LABELS integration TIMEOUT 900)
 endforeach()
+
+# The fixed-point firmware (config `scalar: fixed`): integer arithmetic, so the board's run must
+# be the native run's bit for bit whatever the floating-point unit does.
+add_test(NAME BoardFixedPointFirmwareUnderQemuReproducesTheNativeRun
+  COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/board_lockstep.py
+          --dservo $<TARGET_FILE:dservo> --sim $<TARGET_FILE:dservo-sim>
+          --canbus $<TARGET_FILE:dservo-canbus> --native-fw $<TARGET_FILE:dservo-fw>
+          --scenario ${PROJECT_SOURCE_DIR}/host_sim/scenarios/textbook-tra4-scheme3-ff.yaml
+          --model ${PROJECT_SOURCE_DIR}/host_sim/models/textbook-2link-payload.yaml
+          --joints 1,2 --initial-q 0,0.7853981633974483 --duration-s 2.6 --scalar fixed
+          --work ${CMAKE_CURRENT_BINARY_DIR}/fixed ${_boards})
+set_tests_properties(BoardFixedPointFirmwareUnderQemuReproducesTheNativeRun PROPERTIES
+  LABELS integration TIMEOUT 900)

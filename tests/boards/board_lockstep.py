@@ -115,6 +115,8 @@ def main():
               "duration-s", "work"]:
         p.add_argument("--" + o, required=True)
     p.add_argument("--board", action="append", required=True)
+    p.add_argument("--scalar", choices=["double", "float", "fixed"],
+                   help="run the firmware with this scalar set (rewrites the configs' `scalar`)")
     a = p.parse_args()
 
     # The joints' configurations as `dservo run` writes them (its own run is not compared).
@@ -124,6 +126,12 @@ def main():
                        capture_output=True, text=True)
     if r.returncode != 0:
         raise SystemExit("dservo run failed:\n" + r.stdout + r.stderr)
+    if a.scalar:
+        for j in a.joints.split(","):
+            path = os.path.join(gen, f"joint{j}.yaml")
+            lines = open(path).read().splitlines()
+            lines = [ln for ln in lines if not ln.startswith("scalar:")] + [f"scalar: {a.scalar}"]
+            open(path, "w").write("\n".join(lines) + "\n")
 
     ref = run_once(a, "native", [a.native_fw], gen, os.path.join(a.work, "native"))
     failed = False

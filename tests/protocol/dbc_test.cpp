@@ -89,7 +89,7 @@ double decode(const Signal& s, const dp::Frame& f) {
     const unsigned bit = s.start + k;
     const unsigned byte = bit / 8;
     if (byte >= f.len) continue;
-    if ((f.data[byte] >> (bit % 8)) & 1u) raw |= uint64_t{1} << k;
+    if ((static_cast<unsigned>(f.data[byte]) >> (bit % 8)) & 1u) raw |= uint64_t{1} << k;
   }
   double v;
   if (s.is_signed && s.length < 64 && (raw >> (s.length - 1)) & 1u) {

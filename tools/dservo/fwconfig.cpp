@@ -51,7 +51,7 @@ void write_firmware_config(const Scenario& s, const JointSpec& j, const sim::Arm
   if (c.svf_omega_nf_rad_s > 0) {
     f << fmt::format("filter:\n  omega_nf_rad_s: {:.17g}\n  zeta_f: {:.17g}\n", c.svf_omega_nf_rad_s, c.svf_zeta_f);
   }
-  f << fmt::format("velocity_source: {}\n", c.velocity);
+  f << fmt::format("scalar: {}\nvelocity_source: {}\n", c.scalar, c.velocity);
   f << fmt::format("feedforward: {}\n", c.feedforward ? "true" : "false");
   if (!coupling_table.empty() && c.model_feedforward) {
     f << fmt::format("disturbance_feedforward:\n  table: {}\n", coupling_table);

@@ -95,7 +95,7 @@ ControllerSpec read_controller(const Ctx& c, const YAML::Node& n, const std::str
   s.feedforward = c.flag(n, where, "feedforward", base.feedforward);
   s.model_feedforward = c.flag(n, where, "model_feedforward", base.model_feedforward);
   s.v_max_V = c.num(n, where, "v_max_V", 0, 1e4, base.v_max_V);
-  s.scalar = c.str(n, where, "scalar", {"float", "fixed"}, base.scalar);
+  s.scalar = c.str(n, where, "scalar", {"double", "float", "fixed"}, base.scalar);
   s.velocity = c.str(n, where, "velocity", {"measured", "filter"}, base.velocity);
   return s;
 }

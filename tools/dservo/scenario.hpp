@@ -31,7 +31,7 @@ struct ControllerSpec {
   bool feedforward = true;        // (27)-(29)
   bool model_feedforward = false; // the planned coupling torque (7)
   double v_max_V = 0;             // 0: the drive's amplifier limit
-  std::string scalar = "float";   // float | fixed
+  std::string scalar = "double";  // the firmware's scalar set: double | float | fixed
   std::string velocity = "measured";  // measured (the drive's) | filter (the state variable filter's)
 };
 

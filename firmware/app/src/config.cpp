@@ -177,7 +177,9 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
             "e2e_max_delta",
             "trajectory",
             "lockstep",
-            "autostart"});
+            "autostart",
+            "scalar"});
+    a.scalar = r.choice(root, "", "scalar", {"double", "float", "fixed"}, "double");
     c.joint = static_cast<uint8_t>(r.integer(root, "", "joint", 1, 6, 1, true));
     c.controller_node_id = protocol::controller_node_id(c.joint);
     c.drive_node_id = protocol::drive_node_id(c.joint);

@@ -17,6 +17,7 @@ struct AppConfig {
   double lockstep_feedback_wait_ms = 100;  // bounded wait for this cycle's feedback after SYNC
   int sync_overflow = 240;                 // the SYNC producer's counter overflow (0x1019)
   std::string source;                      // the file it came from
+  std::string scalar = "double";           // the control law's scalar set: double, float, fixed
 };
 
 struct ConfigResult {

@@ -26,7 +26,6 @@ void set_running(bool on);
 namespace {
 
 using namespace dservo;
-using J = joint::Joint<control::FloatScalars<double>>;
 namespace dp = dservo::protocol;
 
 std::atomic<bool> g_stop{false};
@@ -139,7 +138,11 @@ hal::CanFrame to_hal(const dp::Frame& f) {
   return h;
 }
 
+// One joint's application over the scalar set of its control law (config key `scalar`).
+template <class S>
 class App {
+  using J = joint::Joint<S>;
+
  public:
   App(const Options& o, const app::AppConfig& c, hal::CanBus& bus) : opt_(o), cfg_(c), bus_(bus) {}
 
@@ -354,6 +357,15 @@ class App {
 
 }  // namespace
 
+template <class S>
+int run_app(const Options& o, const app::AppConfig& cfg, hal::CanBus& bus) {
+  static App<S> app_instance(o, cfg, bus);  // static: its buffers are not on the stack
+  const int rc = app_instance.run();
+  if (rc != 0) return rc;
+  app_instance.write_summary(o.summary, app::allocations_since_running());
+  return 0;
+}
+
 int main(int argc, char** argv) {
   Options o;
   hal::RtConfig rt;
@@ -445,9 +457,7 @@ int main(int argc, char** argv) {
   sa.sa_handler = on_usr1;
   sigaction(SIGUSR1, &sa, nullptr);
 
-  static App app_instance(o, cfg, *bus.bus);  // static: its buffers are not on the stack
-  const int rc = app_instance.run();
-  if (rc != 0) return rc;
-  app_instance.write_summary(o.summary, app::allocations_since_running());
-  return 0;
+  if (cfg.scalar == "fixed") return run_app<control::FixedScalars>(o, cfg, *bus.bus);
+  if (cfg.scalar == "float") return run_app<control::FloatScalars<float>>(o, cfg, *bus.bus);
+  return run_app<control::FloatScalars<double>>(o, cfg, *bus.bus);
 }
