@@ -128,7 +128,7 @@ RunResult run_scenario(const RunOptions& o) {
       sim_args.push_back(fmt::format("{:.17g}:{:.17g}", s.payload_change_time_s, s.payload_change_mass_kg));
     }
     procs.push_back(Child::spawn(sim_args, "", (out / "sim.log").string()));
-    Child& simp = procs.back();
+    const std::size_t sim_index = procs.size() - 1;
     const std::size_t first_fw = procs.size();
     for (std::size_t i = 0; i < s.joints.size(); ++i) {
       const int j = s.joints[i].joint;
@@ -141,9 +141,7 @@ RunResult run_scenario(const RunOptions& o) {
     const auto t0 = std::chrono::steady_clock::now();
     double last_progress = 0;
     int sim_status = -1;
-    Child* sim_ptr = &procs[first_fw - 1];
-    (void)simp;
-    while ((sim_status = sim_ptr->wait(0.1)) == -1) {
+    while ((sim_status = procs[sim_index].wait(0.1)) == -1) {
       if (stop_requested()) throw std::runtime_error("interrupted (Ctrl-C): stopping every process");
       for (std::size_t i = first_fw; i < procs.size(); ++i) {
         if (!procs[i].running() && procs[i].status() != 0) {
