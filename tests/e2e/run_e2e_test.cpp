@@ -129,6 +129,20 @@ TEST(EndToEnd, PayloadChangeInMidMoveStaysWithinTheBound) {
     EXPECT_LT(x["max_abs_error_rad"].get<double>(), 2e-3) << x.dump();
 }
 
+// As the README's main command runs it: from some folder, with the default output folder
+// runs/NAME relative to it, and the planned feedforward tables found by every firmware.
+TEST(EndToEnd, DefaultOutputFolderIsRelativeToWhereItRuns) {
+  const fs::path cwd = out_dir("cwd");
+  fs::create_directories(cwd);
+  const auto r =
+      dservo::test::run_command("cd " + cwd.string() + " && " + DSERVO_TOOL + " run " + kScenarios +
+                                "puma560-scheme3-ff.yaml --no-plot --quiet");
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_TRUE(fs::exists(cwd / "runs" / "puma560-scheme3-ff" / "telemetry.csv"));
+  EXPECT_TRUE(fs::exists(cwd / "runs" / "puma560-scheme3-ff" / "plan" /
+                         "puma560-scheme3-ff-joint1-coupling.csv"));
+}
+
 TEST(EndToEnd, BadScenarioNamesTheFileLineAndField) {
   const fs::path dir = out_dir("bad");
   fs::create_directories(dir);

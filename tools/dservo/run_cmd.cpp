@@ -76,7 +76,10 @@ RunResult run_scenario(const RunOptions& o) {
   const auto drives = sim::drive_design_data(model);
   const JointTrajectories traj(s, model.dof());
   const std::string mode = o.mode.empty() ? s.mode : o.mode;
-  const fs::path out = o.out_dir.empty() ? fs::path("runs") / s.name : fs::path(o.out_dir);
+  // Absolute: the firmware configurations name their tables, and a relative path there would
+  // resolve against the configuration's own folder.
+  const fs::path out =
+      fs::absolute(o.out_dir.empty() ? fs::path("runs") / s.name : fs::path(o.out_dir));
   fs::create_directories(out);
   const BusChoice bus = choose_bus(o.bus);
   if (!o.quiet) std::fprintf(stderr, "dservo run: %s, %s, bus %s (%s)\n", s.name.c_str(), mode.c_str(), bus.spec.c_str(), bus.reason.c_str());
