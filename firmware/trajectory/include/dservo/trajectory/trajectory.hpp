@@ -23,6 +23,9 @@ enum class Status : uint8_t {
   kBadDuration,       // duration <= 0 or not finite
   kBadValue,          // NaN or infinite position
   kCruiseOutOfRange,  // trapezoid: |v_c| must lie in (|dq|/T, 2|dq|/T]
+  kBadLimit,          // a velocity, acceleration, deceleration or jerk limit <= 0 or not finite
+  kBadState,          // NaN or infinite velocity or acceleration of an initial/end state
+  kExceedsLimit,      // the motion is possible but breaks a stated limit (see check_limits)
 };
 
 namespace detail {
