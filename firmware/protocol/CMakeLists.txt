@@ -3,12 +3,16 @@
 add_library(dservo_protocol STATIC
   src/bus_load.cpp
   src/cia402.cpp
+  src/controller_od.cpp
   src/cyclic.cpp
   src/e2e.cpp
   src/emcy.cpp
   src/nmt.cpp
   src/object_dictionary.cpp
-  src/sdo.cpp)
+  src/sdo.cpp
+  src/servo_command.cpp
+  src/stream.cpp
+  src/system.cpp)
 add_library(dservo::protocol ALIAS dservo_protocol)
 target_include_directories(dservo_protocol PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_compile_features(dservo_protocol PUBLIC cxx_std_17)

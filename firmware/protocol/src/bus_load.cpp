@@ -1,5 +1,7 @@
 #include "dservo/protocol/bus_load.hpp"
 
+#include "dservo/protocol/system.hpp"
+
 namespace dservo::protocol::bus {
 namespace {
 
@@ -119,6 +121,133 @@ uint32_t event_frame_margin(const CycleTraffic& t, const BusConfig& bus, uint32_
                                 : fd_frame_time_ns(8, bus.nominal_bps, bus.data_bps);
   if (frame_ns == 0 || frame_ns == UINT64_MAX) return 0;
   return static_cast<uint32_t>((cycle_ns - l.busy_ns) / frame_ns);
+}
+
+// --- Scheduled traffic --------------------------------------------------------------------------
+namespace {
+constexpr uint32_t kHorizon = 240;  // every period divides the SYNC counter overflow 240
+
+struct Bits {
+  uint32_t nominal = 0, data = 0, frames = 0;
+};
+void add_frame(Bits& b, uint8_t len, uint32_t count, const BusConfig& bus) {
+  if (bus.kind == BusKind::kClassic) {
+    b.nominal += count * classic_frame_bits(len);
+  } else {
+    const FdBits f = fd_frame_bits(len);
+    b.nominal += count * f.nominal_bits;
+    b.data += count * f.data_bits;
+  }
+  b.frames += count;
+}
+uint64_t busy(const Bits& b, const BusConfig& bus) {
+  if (bus.kind == BusKind::kClassic) return bits_to_ns(b.nominal, bus.nominal_bps);
+  const uint64_t a = bits_to_ns(b.nominal, bus.nominal_bps);
+  const uint64_t d = bits_to_ns(b.data, bus.data_bps);
+  return (a == UINT64_MAX || d == UINT64_MAX) ? UINT64_MAX : a + d;
+}
+}  // namespace
+
+bool Schedule::add(const PeriodicFrame& f) {
+  if (count >= frames.size() || f.period == 0 || kHorizon % f.period != 0) return false;
+  frames[count++] = f;
+  return true;
+}
+bool Schedule::add_allowance(uint8_t len) {
+  if (allowance_count >= allowance.size()) return false;
+  allowance[allowance_count++] = len;
+  return true;
+}
+
+ScheduleLoad schedule_load(const Schedule& s, const BusConfig& bus, uint32_t cycle_ns) {
+  ScheduleLoad worst{};
+  uint64_t worst_busy = 0;
+  bool any = false;
+  // The shiftable frames move together by 0..239 cycles against the fixed ones.
+  bool has_shiftable = false;
+  for (uint8_t i = 0; i < s.count; ++i) has_shiftable = has_shiftable || s.frames[i].shiftable;
+  const uint32_t shifts = has_shiftable ? kHorizon : 1u;
+  for (uint32_t shift = 0; shift < shifts; ++shift) {
+    for (uint32_t c = 0; c < kHorizon; ++c) {
+      Bits b;
+      for (uint8_t i = 0; i < s.count; ++i) {
+        const PeriodicFrame& f = s.frames[i];
+        const uint32_t cc = f.shiftable ? (c + shift) % kHorizon : c;
+        if (cc % f.period == f.phase % f.period) add_frame(b, f.len, f.count, bus);
+      }
+      for (uint8_t i = 0; i < s.allowance_count; ++i) add_frame(b, s.allowance[i], 1u, bus);
+      const uint64_t t = busy(b, bus);
+      if (!any || t > worst_busy) {
+        any = true;
+        worst_busy = t;
+        worst.frames = b.frames;
+        worst.nominal_bits = b.nominal;
+        worst.data_bits = b.data;
+        worst.worst_cycle = static_cast<uint8_t>(c);
+      }
+    }
+  }
+  worst.busy_ns = worst_busy;
+  if (cycle_ns == 0 || worst_busy == UINT64_MAX) {
+    worst.load_permyriad = UINT32_MAX;
+    return worst;
+  }
+  const uint64_t pm = ceil_div(worst_busy * 10'000ull, cycle_ns);
+  worst.load_permyriad = pm > UINT32_MAX ? UINT32_MAX : static_cast<uint32_t>(pm);
+  worst.fits = worst_busy <= cycle_ns;
+  worst.within_85 = worst.load_permyriad <= 8500u;
+  return worst;
+}
+
+Schedule system_bus_schedule(const SystemBusPlan& p) {
+  Schedule s;
+  const uint8_t n = p.joints;
+  for (uint8_t k = 0; k < n; ++k) {
+    for (bool part_b : {false, true}) {
+      PeriodicFrame f;
+      f.len = system::kKnotLen;
+      f.period = p.knot_period;
+      f.phase = system::knot_frame_offset(k, part_b, n, p.knot_period);
+      f.shiftable = true;
+      s.add(f);
+    }
+    PeriodicFrame own;  // TPDO1 + the second frame of the own slot
+    own.len = 8;
+    own.period = p.slot_period;
+    own.phase = p.slot_period == 0 ? 0
+                                   : static_cast<uint8_t>(controller_node_id(static_cast<uint8_t>(k + 1)) %
+                                                          p.slot_period);
+    own.count = 2;
+    s.add(own);
+  }
+  s.add_allowance(8);  // the supervisor's one other frame
+  return s;
+}
+
+Schedule drive_bus_schedule(const DriveBusPlan& p) {
+  Schedule s;
+  s.add(PeriodicFrame{1, 1, 0, 1, false});  // SYNC with counter
+  for (uint8_t k = 0; k < p.joints; ++k) {
+    s.add(PeriodicFrame{kCommandLen, 1, 0, 1, false});   // RPDO1
+    s.add(PeriodicFrame{kFeedbackLen, 1, 0, 1, false});  // TPDO1
+    if (p.slotted_events) {
+      s.add(PeriodicFrame{8, p.joints, k, 2, false});  // one drive + one controller event
+    } else {
+      s.add_allowance(kDriveStatusLen);  // TPDO2 on change
+      s.add_allowance(8);                // EMCY
+      s.add_allowance(1);                // drive heartbeat
+      s.add_allowance(1);                // controller heartbeat
+    }
+  }
+  return s;
+}
+
+Schedule shared_bus_schedule(const DriveBusPlan& d, const SystemBusPlan& sp) {
+  Schedule s = drive_bus_schedule(d);
+  const Schedule sys = system_bus_schedule(sp);
+  for (uint8_t i = 0; i < sys.count; ++i) s.add(sys.frames[i]);
+  for (uint8_t i = 0; i < sys.allowance_count; ++i) s.add_allowance(sys.allowance[i]);
+  return s;
 }
 
 }  // namespace dservo::protocol::bus

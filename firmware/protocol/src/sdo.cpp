@@ -158,7 +158,13 @@ uint32_t check_write(const od::Entry& e, uint8_t size, uint32_t raw) {
   return abort_code::kNone;
 }
 
-bool serve(uint8_t node_id, od::Store& store, const Frame& request, Frame& response) {
+namespace {
+
+// The common server. `state` nullptr: no device-state rule (the historic drive server).
+bool serve_impl(uint8_t node_id, const od::Table& table, int64_t* values,
+                const od::DeviceState* state, const Frame& request, Frame& response,
+                int* written) {
+  if (written != nullptr) *written = -1;
   if (!is_valid_node_id(node_id) || request.id != cob_id(FunctionCode::kSdoRx, node_id)) {
     return false;
   }
@@ -177,13 +183,14 @@ bool serve(uint8_t node_id, od::Store& store, const Frame& request, Frame& respo
   if (req.kind == Kind::kAbort) return false;  // the client gave up: no answer
 
   bool index_exists = false;
-  const int i = od::find_entry(req.index, req.subindex, &index_exists);
+  const int i = od::find_entry(table, req.index, req.subindex, &index_exists);
   if (i < 0) {
     return abort_with(index_exists ? abort_code::kSubindexDoesNotExist
                                    : abort_code::kObjectDoesNotExist);
   }
-  const od::Entry& e = od::entries()[static_cast<std::size_t>(i)];
-  int64_t& slot = store.values[static_cast<std::size_t>(i)];
+  const std::size_t at = static_cast<std::size_t>(i);
+  const od::Entry& e = table.entries[at];
+  int64_t& slot = values[at];
 
   if (req.kind == Kind::kUploadRequest) {
     if (e.access == od::Access::kWo) return abort_with(abort_code::kWriteOnly);
@@ -192,11 +199,59 @@ bool serve(uint8_t node_id, od::Store& store, const Frame& request, Frame& respo
                                    od::size_bytes(e.type), od::raw_from_value(e.type, slot)},
                            response);
   }
-  const uint32_t code = check_write(e, req.size, req.data);
+  uint32_t code;
+  if (state != nullptr) {
+    code = check_write(table, values, at, *state, req.size, req.data);
+  } else {
+    code = check_write(e, req.size, req.data);
+  }
   if (code != abort_code::kNone) return abort_with(code);
-  slot = od::value_from_raw(e.type, req.data);
+  const uint8_t size = req.size == 0 ? od::size_bytes(e.type) : req.size;
+  slot = od::value_from_raw(e.type, mask_to_size(req.data, size));
+  if (written != nullptr) *written = i;
   return encode_response(node_id, Message{Kind::kDownloadResponse, req.index, req.subindex, 0, 0},
                          response);
+}
+
+}  // namespace
+
+uint32_t check_write(const od::Table& table, const int64_t* values, std::size_t entry,
+                     od::DeviceState state, uint8_t size, uint32_t raw) {
+  if (entry >= table.count) return abort_code::kObjectDoesNotExist;
+  const od::Entry& e = table.entries[entry];
+  if (e.access == od::Access::kRo || e.access == od::Access::kConst) {
+    return abort_code::kReadOnly;
+  }
+  if (e.access == od::Access::kRww) return abort_code::kCannotStore;
+  const uint8_t need = od::size_bytes(e.type);
+  if (size == 0) {
+    size = need;
+    raw = mask_to_size(raw, need);
+  }
+  if (size > need) return abort_code::kLengthTooHigh;
+  if (size < need) return abort_code::kLengthTooLow;
+  if ((e.writable_in & od::state_bit(state)) == 0) return abort_code::kDeviceState;
+  const int64_t v = od::value_from_raw(e.type, raw);
+  if (v > e.max) return abort_code::kValueTooHigh;
+  if (v < e.min) return abort_code::kValueTooLow;
+  if (table.rule != nullptr) return table.rule(table, values, entry, v);
+  return abort_code::kNone;
+}
+
+bool serve(uint8_t node_id, const od::Table& table, int64_t* values, od::DeviceState state,
+           const Frame& request, Frame& response, int* written) {
+  return serve_impl(node_id, table, values, &state, request, response, written);
+}
+
+bool serve(uint8_t node_id, od::Store& store, od::DeviceState state, const Frame& request,
+           Frame& response) {
+  return serve_impl(node_id, od::drive_table(), store.values.data(), &state, request, response,
+                    nullptr);
+}
+
+bool serve(uint8_t node_id, od::Store& store, const Frame& request, Frame& response) {
+  return serve_impl(node_id, od::drive_table(), store.values.data(), nullptr, request, response,
+                    nullptr);
 }
 
 }  // namespace dservo::protocol::sdo

@@ -26,6 +26,8 @@
 //   arbitration phase first for the same reason.
 #pragma once
 
+#include <array>
+#include <cstddef>
 #include <cstdint>
 
 namespace dservo::protocol::bus {
@@ -84,5 +86,62 @@ uint8_t max_joints(const CycleTraffic& per_joint_layout, const BusConfig& bus,
 // SDO and heartbeats (0 if the cycle is already over-full).
 uint32_t event_frame_margin(const CycleTraffic& t, const BusConfig& bus,
                             uint32_t cycle_ns = 1'000'000);
+
+// --- Scheduled traffic: periodic frames with phases, plus a per-cycle allowance -----------------
+// The worst case per 1 ms cycle of a bus whose frames repeat with periods dividing 240 cycles
+// (the SYNC counter overflow): the maximum over the 240 cycles of the frames due in each, plus
+// the allowance frames every cycle may carry (event frames bounded by a protocol rule).
+struct PeriodicFrame {
+  uint8_t len = 8;       // data bytes
+  uint8_t period = 1;    // cycles, divides 240
+  uint8_t phase = 0;     // due in the cycles c with c mod period == phase (c = 0..239)
+  uint8_t count = 1;     // frames each time
+  bool shiftable = false;  // the phase is relative to a free start (a stream): every shift of
+                           // the shiftable frames is tried, the worst one counted
+};
+inline constexpr std::size_t kMaxScheduleFrames = 48;
+struct Schedule {
+  std::array<PeriodicFrame, kMaxScheduleFrames> frames{};
+  uint8_t count = 0;
+  std::array<uint8_t, 16> allowance{};  // lengths of the frames every cycle may add
+  uint8_t allowance_count = 0;
+  bool add(const PeriodicFrame& f);   // false when full or the period does not divide 240
+  bool add_allowance(uint8_t len);
+};
+struct ScheduleLoad {
+  uint32_t frames = 0;        // in the worst cycle
+  uint32_t nominal_bits = 0;  // of the worst cycle
+  uint32_t data_bits = 0;
+  uint64_t busy_ns = 0;
+  uint32_t load_permyriad = 0;  // busy / cycle in 1/10000, saturating
+  bool fits = false;            // busy <= cycle
+  bool within_85 = false;       // load <= 85.00 %
+  uint8_t worst_cycle = 0;
+};
+ScheduleLoad schedule_load(const Schedule& s, const BusConfig& bus, uint32_t cycle_ns = 1'000'000);
+
+// The protocol's own schedules (firmware/protocol/README.md, "Bus budget").
+// System bus: per joint the two knot frames (RPDO3, RPDO4) every knot period P at the offsets of
+// system::knot_frame_offset (shiftable: the stream's start is free), its own slot every S cycles
+// at phase node id mod S with TPDO1 and one more 8-byte frame (the worst of EMCY, SDO response,
+// heartbeat, TPDO2), and one 8-byte supervisor frame every cycle (RPDO1, RPDO2, SDO request, NMT
+// or its heartbeat). `streaming` false: PP only (the knot slots then carry RPDO2 + RPDO1).
+struct SystemBusPlan {
+  uint8_t joints = 3;
+  uint8_t knot_period = 2;  // P, cycles (0x60C2)
+  uint8_t slot_period = 3;  // S, cycles (0x1800 sub 2)
+};
+Schedule system_bus_schedule(const SystemBusPlan& p);
+// Drive bus: SYNC, and per joint RPDO1 (6 bytes) and TPDO1 (8 bytes) every cycle; event frames
+// either under the slot rule (each joint's drive and controller send at most one event frame
+// each, in the cycle c with c mod joints == joint - 1: worst 8 bytes each) or unslotted (in the
+// same cycle every drive's TPDO2 and EMCY and both heartbeats of every joint).
+struct DriveBusPlan {
+  uint8_t joints = 3;
+  bool slotted_events = true;
+};
+Schedule drive_bus_schedule(const DriveBusPlan& p);
+// One bus carrying both (a system with one CAN port per joint board): the union.
+Schedule shared_bus_schedule(const DriveBusPlan& d, const SystemBusPlan& s);
 
 }  // namespace dservo::protocol::bus

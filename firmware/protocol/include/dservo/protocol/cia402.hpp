@@ -29,6 +29,11 @@ inline constexpr uint16_t kQuickStop = 1u << 2;  // active LOW: 0 requests a qui
 inline constexpr uint16_t kEnableOperation = 1u << 3;
 inline constexpr uint16_t kFaultReset = 1u << 7;  // acts on its rising edge
 inline constexpr uint16_t kHalt = 1u << 8;
+// Operation mode specific bits (profile position): 4 new set-point (rising edge), 5 change set
+// immediately, 6 relative (this project supports absolute targets only: 1 is refused).
+inline constexpr uint16_t kNewSetpoint = 1u << 4;
+inline constexpr uint16_t kChangeSetImmediately = 1u << 5;
+inline constexpr uint16_t kRelative = 1u << 6;
 // The command patterns of the standard, the values a master sends (other bits 0).
 inline constexpr uint16_t kCmdShutdown = 0x0006u;          // 0xxx x110
 inline constexpr uint16_t kCmdSwitchOn = 0x0007u;          // 0xxx 0111
@@ -52,6 +57,15 @@ inline constexpr uint16_t kWarning = 1u << 7;
 inline constexpr uint16_t kRemote = 1u << 9;
 inline constexpr uint16_t kTargetReached = 1u << 10;
 inline constexpr uint16_t kInternalLimitActive = 1u << 11;
+// Operation mode specific: PP bit 12 set-point acknowledge, CSP bit 12 following the
+// command value; bit 13 following error (PP and CSP).
+inline constexpr uint16_t kSetpointAcknowledge = 1u << 12;
+inline constexpr uint16_t kFollowingError = 1u << 13;
+// Manufacturer specific (bits 14, 15), the joint controller's: 14 the last set-point or
+// stream start was refused; 15 stopped by the link supervision (stream gap or supervisor
+// heartbeat lost), holding until a new command.
+inline constexpr uint16_t kSetpointRefused = 1u << 14;
+inline constexpr uint16_t kLinkStop = 1u << 15;
 }  // namespace sw
 
 // A controlword decoded into the command of the standard's table. Precedence follows from the

@@ -35,8 +35,25 @@ inline constexpr bool is_signed(DataType t) {
   return t == DataType::kInteger8 || t == DataType::kInteger16 || t == DataType::kInteger32;
 }
 
-// CiA 301 access types. kConst and kRo reject writes (abort 0x06010002).
-enum class Access : uint8_t { kRo, kWo, kRw, kConst };
+// CiA 301 access types. kConst and kRo reject writes (abort 0x06010002). kRww (EDS "rww"):
+// process data written by its E2E-protected RPDO only; an SDO may read it, and an SDO write is
+// refused with 0x08000020 so that nothing unprotected reaches the motion.
+enum class Access : uint8_t { kRo, kWo, kRw, kConst, kRww };
+
+// The device states an SDO write can be allowed in (Entry::writable_in is a mask of them):
+// NMT Pre-operational (or Stopped), NMT Operational without motion, and motion (CiA 402
+// Operation enabled, Quick stop active, Fault reaction active: the power stage is on). An object
+// that scales or supervises the motion (a resolution, a period, a heartbeat, a limit) is not
+// writable in motion, so nothing changes silently under a moving joint (abort 0x08000022).
+enum class DeviceState : uint8_t { kPreOperational = 0, kOperational = 1, kMotion = 2 };
+inline constexpr uint8_t kWritablePreOperational = 1u << 0;
+inline constexpr uint8_t kWritableOperational = 1u << 1;
+inline constexpr uint8_t kWritableMotion = 1u << 2;
+inline constexpr uint8_t kWritableAlways = 0x07u;
+inline constexpr uint8_t kWritableAtStandstill = kWritablePreOperational | kWritableOperational;
+inline constexpr uint8_t state_bit(DeviceState s) {
+  return static_cast<uint8_t>(1u << static_cast<uint8_t>(s));
+}
 
 // Object indices (CiA 301 communication area, CiA 402 profile area, and the manufacturer area
 // 0x2000-0x5FFF for what CiA 402 does not define).
@@ -82,11 +99,35 @@ struct Entry {
   int64_t max;
   int64_t default_value;
   const char* name;  // for tools and the README table
+  uint8_t writable_in = kWritableAlways;  // DeviceState mask for SDO writes (kRw objects)
+  bool node_id_default = false;  // the default is default_value + node id (EDS "$NODEID+...")
 };
+
+// A table of objects served by one SDO server: sorted by (index, subindex), with a value rule
+// beyond min/max that may look at the other values (cross-object consistency). The rule
+// returns an SDO abort code, 0 when the value is allowed.
+struct Table;
+using ValueRule = uint32_t (*)(const Table& table, const int64_t* values, std::size_t entry,
+                               int64_t value);
+struct Table {
+  const Entry* entries;
+  std::size_t count;
+  ValueRule rule;  // nullptr: min/max only
+};
+// Position of (index, subindex) in the table, or -1 (index_exists as for find_entry below).
+int find_entry(const Table& table, uint16_t index, uint8_t subindex,
+               bool* index_exists = nullptr);
+// The default of an entry for a node (node_id_default adds the node id).
+inline constexpr int64_t default_for_node(const Entry& e, uint8_t node_id) {
+  return e.node_id_default ? e.default_value + node_id : e.default_value;
+}
 
 // The table, sorted by (index, subindex).
 inline constexpr std::size_t kEntryCount = 33;
 const std::array<Entry, kEntryCount>& entries();
+
+// The drive's table as a Table (rule: value_allowed), for the generic SDO server.
+const Table& drive_table();
 
 // Position of (index, subindex) in entries(), or -1. `index_exists` tells the caller whether a
 // miss is "object does not exist" (0x06020000) or "subindex does not exist" (0x06090011).

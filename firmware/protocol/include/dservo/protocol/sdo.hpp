@@ -39,7 +39,10 @@ inline constexpr uint32_t kSubindexDoesNotExist = 0x06090011u;
 inline constexpr uint32_t kValueRange = 0x06090030u;  // invalid value (value range exceeded)
 inline constexpr uint32_t kValueTooHigh = 0x06090031u;
 inline constexpr uint32_t kValueTooLow = 0x06090032u;
+inline constexpr uint32_t kMaxLessThanMin = 0x06090036u;  // maximum value is less than minimum
 inline constexpr uint32_t kGeneral = 0x08000000u;
+inline constexpr uint32_t kCannotStore = 0x08000020u;  // data cannot be transferred or stored
+                                                       // (here: an RPDO-only object, kRww)
 inline constexpr uint32_t kDeviceState = 0x08000022u;  // not in the present device state
 }  // namespace abort_code
 
@@ -84,5 +87,22 @@ bool serve(uint8_t node_id, od::Store& store, const Frame& request, Frame& respo
 
 // The abort (or kNone) a write of `raw` with `size` bytes (0 = not indicated) would get.
 uint32_t check_write(const od::Entry& e, uint8_t size, uint32_t raw);
+
+// --- One server for any table (the drive's, the joint controller's) ---------------------------
+// The same answers as above, plus: a write of a kRww object (process data, RPDO only) aborts
+// with 0x08000020; a write in a device state the entry's writable_in mask excludes aborts with
+// 0x08000022; the table's rule is applied after min/max (its abort code, e.g. 0x06040043
+// "general parameter incompatibility" for a period that does not divide the SYNC overflow).
+// Order of the checks: access, length, device state, range, rule.
+uint32_t check_write(const od::Table& table, const int64_t* values, std::size_t entry,
+                     od::DeviceState state, uint8_t size, uint32_t raw);
+// Serves one request against `table` and its `values` (table.count of them). Writes a value
+// only on success; `written` (if given) is set to the entry index written, or -1. Returns false
+// if the request frame is not for this node (no answer).
+bool serve(uint8_t node_id, const od::Table& table, int64_t* values, od::DeviceState state,
+           const Frame& request, Frame& response, int* written = nullptr);
+// The drive's table with device-state rules (the four-argument serve above checks no state).
+bool serve(uint8_t node_id, od::Store& store, od::DeviceState state, const Frame& request,
+           Frame& response);
 
 }  // namespace dservo::protocol::sdo
