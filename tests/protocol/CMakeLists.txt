@@ -9,6 +9,9 @@ dservo_add_test(dservo_protocol_tests unit
     bus_load_test.cpp
     dbc_test.cpp
     scenario_test.cpp
+    system_test.cpp
+    stream_test.cpp
+    controller_od_test.cpp
   LIBS dservo_protocol)
 target_compile_definitions(dservo_protocol_tests PRIVATE
   DSERVO_PROTOCOL_DBC_PATH="${PROJECT_SOURCE_DIR}/firmware/protocol/dservo.dbc")
