@@ -12,10 +12,17 @@ dservo_add_test(dservo_protocol_tests unit
     system_test.cpp
     stream_test.cpp
     controller_od_test.cpp
+    eds_test.cpp
   LIBS dservo_protocol)
 target_compile_definitions(dservo_protocol_tests PRIVATE
-  DSERVO_PROTOCOL_DBC_PATH="${PROJECT_SOURCE_DIR}/firmware/protocol/dservo.dbc")
+  DSERVO_PROTOCOL_DBC_PATH="${PROJECT_SOURCE_DIR}/firmware/protocol/dservo.dbc"
+  DSERVO_PROTOCOL_EDS_PATH="${PROJECT_SOURCE_DIR}/firmware/protocol/dservo-joint.eds")
 
 # Prints the bus-load table of firmware/protocol/README.md from the library's own functions.
 add_executable(dservo_protocol_bus_load_report bus_load_report.cpp)
 target_link_libraries(dservo_protocol_bus_load_report PRIVATE dservo_protocol dservo_warnings)
+
+# Writes the joint controller's EDS from the object dictionary in the code:
+#   dservo_protocol_eds > firmware/protocol/dservo-joint.eds   (checked by eds_test.cpp)
+add_executable(dservo_protocol_eds eds_gen.cpp)
+target_link_libraries(dservo_protocol_eds PRIVATE dservo_protocol dservo_warnings)

@@ -112,3 +112,62 @@ TEST(BusLoad, ZeroBitrateOrCycleIsReportedAsNotFitting) {
   EXPECT_FALSE(bus::cycle_load(t, {bus::BusKind::kClassic, 1'000'000, 0}, 0).fits);
   EXPECT_EQ(bus::classic_frame_time_ns(8, 0), UINT64_MAX);
 }
+
+// --- Scheduled budget of the commanded servo (hand computation, 135 bits per 8-byte frame) ----
+TEST(BusBudget, SystemBusWorstCycleCountsKnotsOwnSlotAndTheSupervisorFrame) {
+  const bus::BusConfig classic{bus::BusKind::kClassic, 1'000'000, 1'000'000};
+  // 3 joints, P = 2: 6 knot frames per 2 cycles = 3 per cycle; S = 3: one joint's slot (TPDO1 +
+  // one more) per cycle; one supervisor frame: 6 x 135 = 810 bits.
+  auto l = bus::schedule_load(bus::system_bus_schedule({3, 2, 3}), classic);
+  EXPECT_EQ(l.frames, 6u);
+  EXPECT_EQ(l.nominal_bits, 810u);
+  EXPECT_EQ(l.load_permyriad, 8100u);
+  EXPECT_TRUE(l.within_85);
+  // 6 joints, P = 4, S = 6: 12 knot frames per 4 cycles = 3, one slot, one supervisor frame.
+  l = bus::schedule_load(bus::system_bus_schedule({6, 4, 6}), classic);
+  EXPECT_EQ(l.nominal_bits, 810u);
+  EXPECT_TRUE(l.within_85);
+  // A knot every SYNC for 3 joints: 6 knot frames + 2 + 1 = 9 frames, over the cycle.
+  l = bus::schedule_load(bus::system_bus_schedule({3, 1, 3}), classic);
+  EXPECT_EQ(l.nominal_bits, 9u * 135u);
+  EXPECT_FALSE(l.fits);
+  // 6 joints at P = 2: 6 knot frames per cycle.
+  EXPECT_FALSE(bus::schedule_load(bus::system_bus_schedule({6, 2, 6}), classic).within_85);
+  // S = 3 with 6 joints puts two joints' slots in one cycle: 3 + 4 + 1 frames.
+  l = bus::schedule_load(bus::system_bus_schedule({6, 4, 3}), classic);
+  EXPECT_EQ(l.frames, 8u);
+}
+
+TEST(BusBudget, DriveBusWithEventFramesHoldsTwoClassicJointsOrSixOnCanFd) {
+  const bus::BusConfig classic{bus::BusKind::kClassic, 1'000'000, 1'000'000};
+  const bus::BusConfig fd5{bus::BusKind::kFd, 1'000'000, 5'000'000};
+  // SYNC 65 + 2 x (115 + 135) + one drive and one controller event frame 2 x 135 = 835.
+  auto l = bus::schedule_load(bus::drive_bus_schedule({2, true}), classic);
+  EXPECT_EQ(l.nominal_bits, 835u);
+  EXPECT_TRUE(l.within_85);
+  // Three joints: 815 cyclic + 270 = 1085: over 85 % (and over the cycle).
+  l = bus::schedule_load(bus::drive_bus_schedule({3, true}), classic);
+  EXPECT_EQ(l.nominal_bits, 1085u);
+  EXPECT_FALSE(l.within_85);
+  // Unslotted: every drive's TPDO2 (125) and EMCY (135) and two heartbeats (65 each) at once.
+  l = bus::schedule_load(bus::drive_bus_schedule({3, false}), classic);
+  EXPECT_EQ(l.nominal_bits, 815u + 3u * (125u + 135u + 65u + 65u));
+  // CAN FD 1 M / 5 M, 6 joints: nominal 34 x 15 frames; data 43 + 6 (93 + 113) + 2 x 113.
+  l = bus::schedule_load(bus::drive_bus_schedule({6, true}), fd5);
+  EXPECT_EQ(l.nominal_bits, 510u);
+  EXPECT_EQ(l.data_bits, 1505u);
+  EXPECT_EQ(l.busy_ns, 510'000u + 301'000u);
+  EXPECT_TRUE(l.within_85);
+}
+
+TEST(BusBudget, ScheduleRejectsPeriodsThatDoNotDivideTheSyncOverflow) {
+  bus::Schedule s;
+  EXPECT_FALSE(s.add({8, 7, 0, 1, false}));
+  EXPECT_TRUE(s.add({8, 8, 3, 1, false}));
+  // Shiftable frames are tried at every phase: two frames of period 2 at phases 0 and 1 can
+  // line up with a fixed frame at phase 0 in the worst alignment... not both at once.
+  s.add({8, 2, 0, 1, true});
+  s.add({8, 2, 1, 1, true});
+  const auto l = bus::schedule_load(s, {bus::BusKind::kClassic, 1'000'000, 1'000'000});
+  EXPECT_EQ(l.frames, 2u);
+}
