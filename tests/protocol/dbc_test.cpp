@@ -288,6 +288,74 @@ TEST(Dbc, EveryDbcSignalDecodesWhatTheEncoderWrote) {
       dbc.check(f, {{"HB_State", 5}, {"HB_Toggle", 0}});
     }
   }
+  // The system bus: every frame of the joint controllers (nodes 0x41..0x46) over extremes.
+  namespace sys = dp::system;
+  for (uint8_t j = 1; j <= 6; ++j) {
+    const uint8_t n = dp::controller_node_id(j);
+    dp::E2ESender tx;
+    dp::Frame f;
+    for (int k = 0; k < 3; ++k) {
+      const int32_t p = k == 0 ? 0 : (k == 1 ? INT32_MAX : -INT32_MAX);
+      const int16_t h = k == 0 ? int16_t{123} : (k == 1 ? int16_t{32767} : int16_t{-32767});
+      const uint8_t nib = static_cast<uint8_t>(k == 1 ? 15 : k * 5);
+      uint8_t counter = tx.counter;
+      const sys::Status st{nib, static_cast<uint16_t>(0x1237 + k), static_cast<int8_t>(k == 1 ? 8 : k - 128), h,
+                           static_cast<uint8_t>(k == 1 ? 0xBF : 0x11)};
+      ASSERT_EQ(sys::encode_status(n, st, tx, f), dp::CodecStatus::kOk);
+      dbc.check(f, {{"STS_Crc", f.data[0]}, {"STS_AliveCounter", counter},
+                    {"STS_GapCounter", nib}, {"STS_Statusword", st.statusword},
+                    {"STS_ModeDisplay", st.mode_display}, {"STS_FollowingError", h * 1e-6},
+                    {"STS_ErrorRegister", st.error_register}});
+      counter = tx.counter;
+      const sys::Command c{static_cast<uint16_t>(0xFFFF * (k == 1)), static_cast<int8_t>(k == 1 ? 8 : 0),
+                           static_cast<uint8_t>(k == 1 ? 240 : 0), nib};
+      ASSERT_EQ(sys::encode_command(n, c, tx, f), dp::CodecStatus::kOk);
+      dbc.check(f, {{"SCMD_Crc", f.data[0]}, {"SCMD_AliveCounter", counter},
+                    {"SCMD_SetpointId", nib}, {"SCMD_Controlword", c.controlword},
+                    {"SCMD_Mode", c.mode}, {"SCMD_StartSync", c.start_sync}});
+      counter = tx.counter;
+      const int32_t actual = k == 2 ? INT32_MIN : p;
+      ASSERT_EQ(sys::encode_position(n, {nib, actual, static_cast<uint16_t>(0xFFFF * (k == 1))}, tx, f),
+                dp::CodecStatus::kOk);
+      dbc.check(f, {{"SPOS_Crc", f.data[0]}, {"SPOS_AliveCounter", counter},
+                    {"SPOS_AcceptedSetpointId", nib}, {"SPOS_PositionActual", actual * 1e-7},
+                    {"SPOS_ErrorCode", 0xFFFF * (k == 1)}});
+      counter = tx.counter;
+      ASSERT_EQ(sys::encode_setpoint(n, {nib, p, static_cast<uint16_t>(0xFFFF * (k == 1))}, tx, f),
+                dp::CodecStatus::kOk);
+      dbc.check(f, {{"SSP_Crc", f.data[0]}, {"SSP_AliveCounter", counter},
+                    {"SSP_SetpointId", nib}, {"SSP_TargetPosition", p * 1e-7},
+                    {"SSP_Duration", 0xFFFF * (k == 1)}});
+      counter = tx.counter;
+      ASSERT_EQ(sys::encode_knot_position(n, {nib, p, h}, tx, f), dp::CodecStatus::kOk);
+      dbc.check(f, {{"KA_Crc", f.data[0]}, {"KA_AliveCounter", counter}, {"KA_TagLow", nib},
+                    {"KA_Position", p * 1e-7},
+                    {"KA_TorqueOffset", dp::system::torque_offset_from_raw(h, 10000)}});
+      counter = tx.counter;
+      ASSERT_EQ(sys::encode_knot_velocity(n, {nib, p, h}, tx, f), dp::CodecStatus::kOk);
+      dbc.check(f, {{"KB_Crc", f.data[0]}, {"KB_AliveCounter", counter}, {"KB_TagHigh", nib},
+                    {"KB_Velocity", p * 1e-6}, {"KB_Acceleration", h * 1e-3}});
+    }
+    dp::emcy::Emergency em;
+    em.error_code = 0x8130;
+    em.error_register = dp::emcy::error_register_bits(em.error_code);
+    ASSERT_TRUE(dp::emcy::encode_emcy(n, em, f));
+    dbc.check(f, {{"EMCY_ErrorCode", 0x8130}, {"EMCY_ErrorRegister", em.error_register},
+                  {"EMCY_ManufacturerData", 0}});
+    ASSERT_TRUE(dp::sdo::encode_request(n, {dp::sdo::Kind::kDownloadRequest, 0x60C2, 1, 1, 2}, f));
+    dbc.check(f, {{"SDO_CommandSpecifier", 0x2F}, {"SDO_Index", 0x60C2}, {"SDO_SubIndex", 1},
+                  {"SDO_Data", 2}});
+    ASSERT_TRUE(dp::sdo::encode_response(
+        n, {dp::sdo::Kind::kAbort, 0x60C2, 1, 0, dp::sdo::abort_code::kDeviceState}, f));
+    dbc.check(f, {{"SDO_CommandSpecifier", 0x80}, {"SDO_Index", 0x60C2}, {"SDO_SubIndex", 1},
+                  {"SDO_Data", 0x08000022}});
+  }
+  {
+    dp::Frame f;
+    ASSERT_TRUE(dp::nmt::encode_heartbeat(dp::system::kSupervisorNodeId,
+                                          dp::nmt::NodeState::kOperational, f));
+    dbc.check(f, {{"HB_State", 5}, {"HB_Toggle", 0}});
+  }
   {
     dp::Frame f;
     ASSERT_TRUE(dp::nmt::encode_nmt({dp::nmt::Command::kResetCommunication, 3}, f));
@@ -306,6 +374,20 @@ TEST(Dbc, EveryDbcSignalDecodesWhatTheEncoderWrote) {
     }
     for (const char* sig : {".CMD_TargetVoltage", ".CMD_TargetTorque"}) {
       const std::string n = "RPDO1_Command" + suffix(j) + sig;
+      EXPECT_TRUE(dbc.reached_min(n)) << n;
+      EXPECT_TRUE(dbc.reached_max(n)) << n;
+    }
+    const std::string c = "_Controller" + std::to_string(j);
+    for (const char* name :
+         {"SYS_TPDO1_Status.STS_FollowingError", "SYS_TPDO1_Status.STS_GapCounter",
+          "SYS_TPDO2_Position.SPOS_PositionActual", "SYS_RPDO2_Setpoint.SSP_TargetPosition",
+          "SYS_RPDO2_Setpoint.SSP_Duration", "SYS_RPDO3_KnotA.KA_Position",
+          "SYS_RPDO3_KnotA.KA_TorqueOffset", "SYS_RPDO4_KnotB.KB_Velocity",
+          "SYS_RPDO4_KnotB.KB_Acceleration", "SYS_RPDO1_Command.SCMD_StartSync",
+          "SYS_RPDO1_Command.SCMD_Mode", "SYS_RPDO1_Command.SCMD_SetpointId"}) {
+      const std::string full(name);
+      const auto dot = full.find('.');
+      const std::string n = full.substr(0, dot) + c + full.substr(dot);
       EXPECT_TRUE(dbc.reached_min(n)) << n;
       EXPECT_TRUE(dbc.reached_max(n)) << n;
     }

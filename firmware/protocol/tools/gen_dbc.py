@@ -1,5 +1,7 @@
 #!/usr/bin/env python3
-"""Writes firmware/protocol/dservo.dbc: every frame of the dservo drive protocol for joints 1..6.
+"""Writes firmware/protocol/dservo.dbc: every frame of the dservo drive protocol for joints 1..6
+(drive bus) and of the system bus between the supervisor (node 0x7F) and the joint controllers
+(nodes 0x41..0x46).
 
 The layouts are those of include/dservo/protocol/*.hpp and README.md. The unit test
 tests/protocol/dbc_test.cpp parses the generated file and decodes frames built by the C++
@@ -7,6 +9,8 @@ encoders, so a change of layout that is not carried here fails the test.
 
 Usage: gen_dbc.py [--voltage-lsb-uV N] [output]
   output             default: dservo.dbc next to this script's parent folder
+  --torque-lsb-uNm N the joint controllers' torque offset resolution 0x2104 in uN m per LSB
+                     (1..1000000, default 10000 = 0.01 N m) for KA_TorqueOffset.
   --voltage-lsb-uV N the drives' target voltage resolution 0x2012 in uV per LSB (1..100000,
                      default 1000 = 1 mV). The committed dservo.dbc is the default; a bus whose
                      drives are configured with another resolution (e.g. 20000 for the textbook
@@ -21,7 +25,10 @@ CONTROLLER_BASE = 0x40
 
 
 def num(x):
-    """A DBC number: integers without exponent, fractions exactly as Python reprs them."""
+    """A DBC number: integers without exponent, fractions exactly as Python reprs them; a string
+    is taken as written (exact decimal extremes such as 214.7483647)."""
+    if isinstance(x, str):
+        return x
     x = float(x)
     return str(int(x)) if x.is_integer() else repr(x)
 
@@ -40,15 +47,87 @@ def bo(can_id, name, dlc, tx, signals):
     return "\n".join([f"BO_ {can_id} {name}: {dlc} {tx}"] + signals) + "\n"
 
 
+SUPERVISOR = 0x7F
+I32 = "214.7483647"  # 2147483647 x 1e-7 rad, the symmetric int32 extreme, exactly
+
+
+def e2e(prefix, rx):
+    return [sg(f"{prefix}_Crc", 0, 8, rx=rx), sg(f"{prefix}_AliveCounter", 8, 4, lo=0, hi=14, rx=rx)]
+
+
+def system_bus(msgs, comments, values, j, c, t_lsb, t_max, lsb_unm):
+    """The frames of joint controller j on the system bus (controller_od mappings)."""
+    n = CONTROLLER_BASE + j
+    sup = "Supervisor"
+    def add(base, name, dlc, tx, signals, what):
+        cob = base + n
+        msgs.append(bo(cob, f"{name}_{c}", dlc, tx, signals))
+        comments.append(f'CM_ BO_ {cob} "{what} of joint controller {j} (node 0x{n:02X}), system bus'
+                        + (f', E2E protected (CRC-8 SAE J1850 over Data ID 0x{0xD000 | cob:04X} and bytes 1..{dlc - 1})' if base not in (0x080, 0x580, 0x600) else '') + '.";')
+        return cob
+    add(0x080, "EMCY", 8, c, [sg("EMCY_ErrorCode", 0, 16, rx=sup), sg("EMCY_ErrorRegister", 16, 8, rx=sup),
+                              sg("EMCY_ManufacturerData", 24, 40, rx=sup)], "Emergency")
+    cob = add(0x180, "SYS_TPDO1_Status", 8, c, e2e("STS", sup) + [
+        sg("STS_GapCounter", 12, 4, rx=sup),
+        sg("STS_Statusword", 16, 16, rx=sup),
+        sg("STS_ModeDisplay", 32, 8, signed=True, rx=sup),
+        sg("STS_FollowingError", 40, 16, signed=True, factor=1e-6, lo="-0.032767", hi="0.032767",
+           unit="rad", rx=sup),
+        sg("STS_ErrorRegister", 56, 8, rx=sup)], "TPDO1 status (own slot, every 0x1800 sub 2 SYNCs)")
+    values.append(f'VAL_ {cob} STS_ModeDisplay 0 "None" 1 "ProfilePosition" 8 "CyclicSyncPosition" ;')
+    cob = add(0x200, "SYS_RPDO1_Command", 6, sup, e2e("SCMD", c) + [
+        sg("SCMD_SetpointId", 12, 4, rx=c),
+        sg("SCMD_Controlword", 16, 16, rx=c),
+        sg("SCMD_Mode", 32, 8, signed=True, lo=0, hi=8, rx=c),
+        sg("SCMD_StartSync", 40, 8, lo=0, hi=240, rx=c)], "RPDO1 command (on change)")
+    values.append(f'VAL_ {cob} SCMD_Mode 0 "None" 1 "ProfilePosition" 8 "CyclicSyncPosition" ;')
+    add(0x280, "SYS_TPDO2_Position", 8, c, e2e("SPOS", sup) + [
+        sg("SPOS_AcceptedSetpointId", 12, 4, rx=sup),
+        sg("SPOS_PositionActual", 16, 32, signed=True, factor=1e-7, lo="-214.7483648", hi=I32,
+           unit="rad", rx=sup),
+        sg("SPOS_ErrorCode", 48, 16, rx=sup)], "TPDO2 position actual and error code (own slot)")
+    add(0x300, "SYS_RPDO2_Setpoint", 8, sup, e2e("SSP", c) + [
+        sg("SSP_SetpointId", 12, 4, rx=c),
+        sg("SSP_TargetPosition", 16, 32, signed=True, factor=1e-7, lo="-" + I32, hi=I32,
+           unit="rad", rx=c),
+        sg("SSP_Duration", 48, 16, unit="ms", rx=c)], "RPDO2 profile position set-point")
+    add(0x400, "SYS_RPDO3_KnotA", 8, sup, e2e("KA", c) + [
+        sg("KA_TagLow", 12, 4, rx=c),
+        sg("KA_Position", 16, 32, signed=True, factor=1e-7, lo="-" + I32, hi=I32, unit="rad", rx=c),
+        sg("KA_TorqueOffset", 48, 16, signed=True, factor=t_lsb, lo=-t_max, hi=t_max, unit="N.m",
+           rx=c)], f"RPDO3 stream knot part A (torque offset {lsb_unm} uN m per LSB = 0x2104)")
+    add(0x500, "SYS_RPDO4_KnotB", 8, sup, e2e("KB", c) + [
+        sg("KB_TagHigh", 12, 4, rx=c),
+        sg("KB_Velocity", 16, 32, signed=True, factor=1e-6, lo="-2147.483647", hi="2147.483647",
+           unit="rad/s", rx=c),
+        sg("KB_Acceleration", 48, 16, signed=True, factor=0.001, lo=-32.767, hi=32.767,
+           unit="rad/s^2", rx=c)], "RPDO4 stream knot part B")
+    for base, name, tx, rx, what in ((0x580, "SDO_Tx", c, sup, "server to client"),
+                                     (0x600, "SDO_Rx", sup, c, "client to server")):
+        msgs.append(bo(base + n, f"{name}_{c}", 8, tx, [
+            sg("SDO_CommandSpecifier", 0, 8, rx=rx),
+            sg("SDO_Index", 8, 16, rx=rx),
+            sg("SDO_SubIndex", 24, 8, rx=rx),
+            sg("SDO_Data", 32, 32, rx=rx),
+        ]))
+        comments.append(f'CM_ BO_ {base + n} "Expedited SDO of joint controller {j}, {what}, system bus.";')
+
+
 def main():
     ap = argparse.ArgumentParser(description="Write the DBC of the dservo drive protocol.")
     ap.add_argument("output", nargs="?",
                     default=str(pathlib.Path(__file__).resolve().parent.parent / "dservo.dbc"))
     ap.add_argument("--voltage-lsb-uV", dest="lsb_uv", type=int, default=1000,
                     help="target voltage resolution 0x2012, uV per LSB (1..100000)")
+    ap.add_argument("--torque-lsb-uNm", dest="lsb_unm", type=int, default=10000,
+                    help="torque offset resolution 0x2104, uN m per LSB (1..1000000)")
     args = ap.parse_args()
     if not 1 <= args.lsb_uv <= 100000:
         ap.error(f"--voltage-lsb-uV {args.lsb_uv}: allowed range 1..100000")
+    if not 1 <= args.lsb_unm <= 1000000:
+        ap.error(f"--torque-lsb-uNm {args.lsb_unm}: allowed range 1..1000000")
+    t_lsb = args.lsb_unm / 1e6
+    t_max = 32767 * args.lsb_unm / 1e6
     out = pathlib.Path(args.output)
     v_lsb = args.lsb_uv / 1e6  # decimal division: 1000 -> 0.001 exactly as written
     v_max = 32767 * args.lsb_uv / 1e6
@@ -130,15 +209,22 @@ def main():
             ]))
             comments.append(f'CM_ BO_ {base + j} "Expedited SDO of drive {j}, {what}; SDO_Data holds the value or the abort code.";')
 
+        system_bus(msgs, comments, values, j, c, t_lsb, t_max, args.lsb_unm)
+
         for node, name, tx, rx in ((j, f"Heartbeat_{d}", d, c),
-                                   (CONTROLLER_BASE + j, f"Heartbeat_{c}", c, d)):
+                                   (CONTROLLER_BASE + j, f"Heartbeat_{c}", c, f"{d},Supervisor")):
             hb = 0x700 + node
             msgs.append(bo(hb, name, 1, tx, [sg("HB_State", 0, 7, lo=0, hi=127, rx=rx),
                                              sg("HB_Toggle", 7, 1, rx=rx)]))
             values.append(f'VAL_ {hb} HB_State 0 "BootUp" 4 "Stopped" 5 "Operational" 127 "PreOperational" ;')
 
+    msgs.append(bo(0x700 + SUPERVISOR, "Heartbeat_Supervisor", 1, "Supervisor", [
+        sg("HB_State", 0, 7, lo=0, hi=127, rx=",".join(ctrls)),
+        sg("HB_Toggle", 7, 1, rx=",".join(ctrls))]))
+    comments.append(f'CM_ BO_ {0x700 + SUPERVISOR} "Heartbeat of the supervisor (node 0x7F) on the system bus; consumed by every joint controller (0x1016).";')
+    values.append(f'VAL_ {0x700 + SUPERVISOR} HB_State 0 "BootUp" 4 "Stopped" 5 "Operational" 127 "PreOperational" ;')
     text = ['VERSION "dservo-protocol-1"', "", "NS_ :", "\tCM_", "\tVAL_", "", "BS_:", "",
-            "BU_: " + " ".join(ctrls + drives), "", ""]
+            "BU_: " + " ".join(ctrls + drives + ["Supervisor"]), "", ""]
     text += msgs
     text += [""] + comments + [""] + values + [""]
     out.write_text("\n".join(text))
