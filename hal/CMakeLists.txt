@@ -25,8 +25,16 @@ target_link_libraries(dservo_hal_socketcan PUBLIC dservo_hal_core PRIVATE dservo
                       dservo_warnings)
 
 add_library(dservo_hal_loopback STATIC
+  loopback/frame_timing.cpp
+  loopback/fault_injection.cpp
   loopback/bus_model.cpp
+  loopback/virtual_time.cpp
   loopback/broker.cpp
+  loopback/broker_nodes.cpp
+  loopback/broker_read.cpp
+  loopback/broker_wall_clock.cpp
+  loopback/broker_virtual_time.cpp
+  loopback/broker_deliver.cpp
   loopback/node.cpp)
 target_link_libraries(dservo_hal_loopback PUBLIC dservo_hal_core Threads::Threads
                       PRIVATE dservo_hal_posix dservo_warnings)

@@ -30,6 +30,14 @@ void usage() {
       "  --fault RULE          inject faults, e.g. drop:rate=0.01,id=0x100,mask=0x7ff\n"
       "                        kinds drop|corrupt|duplicate|delay (delay needs us=N or ms=N)\n"
       "  --seed N              seed of the fault RNG (default 1)\n"
+      "  --virtual-time        lockstep: run the bus on the SYNC producer's clock, not the wall\n"
+      "                        clock; frames go as soon as every node has reacted (waves)\n"
+      "  --sync-period-us N    virtual time: the SYNC period (default 1000)\n"
+      "  --sync-id ID          virtual time: the SYNC's standard id (default 0x080)\n"
+      "  --settle-timeout-ms MS  virtual time: wall-clock time after which a node that has not\n"
+      "                        settled is treated as stalled (default 1000)\n"
+      "  --wall-clock          run on the wall clock even if --virtual-time is given (so does\n"
+      "                        the environment DSERVO_CANBUS_CLOCK=wall: before/after runs)\n"
       "  --idle-exit-ms MS     exit MS after the last node left\n"
       "  --die-with-parent     exit when the parent process dies (no orphan brokers)\n"
       "  --ready-fd FD         write one byte to FD once the socket is bound\n"
@@ -56,6 +64,7 @@ int main(int argc, char** argv) {
   BrokerConfig config;
   config.name = argv[1];
   int ready_fd = -1;
+  bool wall_clock = false;
   for (int i = 2; i < argc; ++i) {
     const std::string a = argv[i];
     auto value = [&]() -> const char* {
@@ -99,6 +108,33 @@ int main(int argc, char** argv) {
       ++config.model.rule_count;
     } else if (a == "--seed") {
       config.model.seed = std::strtoull(value(), nullptr, 0);
+    } else if (a == "--virtual-time") {
+      config.virtual_time.enabled = true;
+    } else if (a == "--wall-clock") {
+      wall_clock = true;
+    } else if (a == "--sync-period-us") {
+      std::uint32_t us = 0;
+      if (!parse_u32(value(), us)) {
+        std::fprintf(stderr, "dservo-canbus: bad --sync-period-us (1..100000000)\n");
+        return 2;
+      }
+      config.virtual_time.sync_period_ns = static_cast<std::int64_t>(us) * 1000;
+    } else if (a == "--sync-id") {
+      char* end = nullptr;
+      const char* v = value();
+      const unsigned long id = std::strtoul(v, &end, 0);
+      if (*v == '\0' || *end != '\0' || id > dservo::hal::kCanStdIdMask) {
+        std::fprintf(stderr, "dservo-canbus: bad --sync-id (a standard id, 0..0x7ff)\n");
+        return 2;
+      }
+      config.virtual_time.sync_id = static_cast<std::uint32_t>(id);
+    } else if (a == "--settle-timeout-ms") {
+      std::uint32_t ms = 0;
+      if (!parse_u32(value(), ms)) {
+        std::fprintf(stderr, "dservo-canbus: bad --settle-timeout-ms\n");
+        return 2;
+      }
+      config.virtual_time.settle_timeout_ns = static_cast<std::int64_t>(ms) * 1000000;
     } else if (a == "--idle-exit-ms") {
       config.idle_exit_ms = std::atoi(value());
     } else if (a == "--die-with-parent") {
@@ -114,6 +150,13 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+  const char* clock = std::getenv("DSERVO_CANBUS_CLOCK");
+  if (clock != nullptr && std::strcmp(clock, "wall") == 0) wall_clock = true;
+  if (clock != nullptr && std::strcmp(clock, "wall") != 0 && std::strcmp(clock, "virtual") != 0) {
+    std::fprintf(stderr, "dservo-canbus: DSERVO_CANBUS_CLOCK=%s: use wall or virtual\n", clock);
+    return 2;
+  }
+  if (wall_clock) config.virtual_time.enabled = false;
   std::string error;
   auto broker = LoopbackBroker::create(config, error);
   if (!broker) {
@@ -132,7 +175,10 @@ int main(int argc, char** argv) {
     (void)!write(ready_fd, &c, 1);
     close(ready_fd);
   }
-  if (config.verbose) std::fprintf(stderr, "dservo-canbus %s: serving\n", config.name.c_str());
+  if (config.verbose) {
+    std::fprintf(stderr, "dservo-canbus %s: serving on %s\n", config.name.c_str(),
+                 config.virtual_time.enabled ? "virtual time" : "the wall clock");
+  }
   const int rc = broker->run();
   std::fprintf(stderr, "dservo-canbus %s: %s\n", config.name.c_str(), broker->stats_line().c_str());
   g_broker = nullptr;

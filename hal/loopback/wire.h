@@ -1,6 +1,11 @@
 // The loopback bus wire format (private to hal/). One SOCK_SEQPACKET message is one record:
 //   header: u16 length (whole record, bytes) | u8 type | u8 version
 //   frame body: u32 id | u8 flags | u8 len | u16 reserved | u64 timestamp_ns | len data bytes
+//   hello: u32 flags (kHello*); hello ack: u32 timing on | u32 nominal | u32 data | u32 kAck*
+//   wait (virtual time, node to broker): u64 frames the node has read in all; it is about to
+//     block in receive() and has reacted to all of them (see VirtualTimeBus)
+// Several records may be sent or read with one sendmmsg/recvmmsg; each is still its own
+// message.
 // Host byte order: both ends are on the same machine. Every record is checked against its
 // length and the CAN rules before use; a bad one is counted and discarded.
 #pragma once
@@ -14,24 +19,29 @@
 
 namespace dservo::hal::wire {
 
-inline constexpr std::uint8_t kVersion = 1;
+inline constexpr std::uint8_t kVersion = 2;
 enum Type : std::uint8_t {
   kHello = 1,
   kHelloAck = 2,
   kFrame = 3,
   kStatsRequest = 4,
   kStatsReply = 5,
-  kFilters = 6  // a node's acceptance filters, applied by the broker before it delivers
+  kFilters = 6,  // a node's acceptance filters, applied by the broker before it delivers
+  kWait = 7      // virtual time: the node has read everything and blocks
 };
 
 inline constexpr std::uint32_t kHelloOwn = 0x1;      // deliver my own frames back to me
 inline constexpr std::uint32_t kHelloFd = 0x2;       // I take CAN FD frames
 inline constexpr std::uint32_t kHelloMonitor = 0x4;  // statistics only, no frames
+inline constexpr std::uint32_t kAckVirtualTime = 0x1;  // the bus runs on virtual time: report
+                                                       // waits, and sends may be held until then
+inline constexpr std::size_t kHelloAckSize = 4 + 16;
+inline constexpr std::size_t kWaitSize = 4 + 8;
 
 inline constexpr std::size_t kHeaderSize = 4;
 inline constexpr std::size_t kFrameFixedSize = 16;
 inline constexpr std::size_t kMaxFrameRecord = kHeaderSize + kFrameFixedSize + kCanFdMaxLen;
-inline constexpr std::size_t kStatsFields = 11 + kFaultKinds;
+inline constexpr std::size_t kStatsFields = 18 + kFaultKinds;
 inline constexpr std::size_t kStatsRecord = kHeaderSize + 8 * kStatsFields;
 inline constexpr std::size_t kFilterEntrySize = 12;
 inline constexpr std::size_t kMaxFiltersRecord = kHeaderSize + 4 + kCanMaxFilters * kFilterEntrySize;
@@ -97,8 +107,15 @@ inline std::size_t encode_stats(const BusStats& s, std::uint8_t* buf) {
                                    s.receiver_overflow,
                                    s.elapsed_ns,
                                    s.nodes,
+                                   s.cycles,
+                                   s.cycle_overruns,
+                                   s.max_cycle_bits,
+                                   s.max_cycle_busy_ns,
+                                   s.waves,
+                                   s.settle_timeouts,
+                                   s.wall_ns,
                                    0};
-  for (std::size_t k = 0; k < kFaultKinds; ++k) v[11 + k] = s.injected[k];
+  for (std::size_t k = 0; k < kFaultKinds; ++k) v[18 + k] = s.injected[k];
   put_header(buf, kStatsRecord, kStatsReply);
   std::memcpy(buf + kHeaderSize, v, sizeof(v));
   return kStatsRecord;
@@ -118,7 +135,26 @@ inline bool decode_stats(const std::uint8_t* buf, std::size_t n, BusStats& s) {
   s.receiver_overflow = v[7];
   s.elapsed_ns = v[8];
   s.nodes = static_cast<std::uint32_t>(v[9]);
-  for (std::size_t k = 0; k < kFaultKinds; ++k) s.injected[k] = v[11 + k];
+  s.cycles = v[10];
+  s.cycle_overruns = v[11];
+  s.max_cycle_bits = v[12];
+  s.max_cycle_busy_ns = v[13];
+  s.waves = v[14];
+  s.settle_timeouts = v[15];
+  s.wall_ns = v[16];
+  for (std::size_t k = 0; k < kFaultKinds; ++k) s.injected[k] = v[18 + k];
+  return true;
+}
+
+inline std::size_t encode_wait(std::uint64_t consumed, std::uint8_t* buf) {
+  put_header(buf, kWaitSize, kWait);
+  std::memcpy(buf + kHeaderSize, &consumed, 8);
+  return kWaitSize;
+}
+
+inline bool decode_wait(const std::uint8_t* buf, std::size_t n, std::uint64_t& consumed) {
+  if (n != kWaitSize) return false;
+  std::memcpy(&consumed, buf + kHeaderSize, 8);
   return true;
 }
 

@@ -111,9 +111,13 @@ RunResult run_scenario(const RunOptions& o) {
   result.mode = mode;
   try {
     if (bus.loopback) {
-      procs.push_back(Child::spawn({find_program("dservo-canbus", "hal"), bus.loopback_name, "--bitrate",
-                                    fmt::format("{}", static_cast<long>(s.bus_bitrate)), "--die-with-parent"},
-                                   "", (out / "canbus.log").string()));
+      std::vector<std::string> broker = {find_program("dservo-canbus", "hal"), bus.loopback_name, "--bitrate",
+                                         fmt::format("{}", static_cast<long>(s.bus_bitrate)), "--die-with-parent"};
+      if (mode == "lockstep") {
+        // The simulator holds time (it sends the SYNC): the bus runs on its clock.
+        broker.insert(broker.end(), {"--virtual-time", "--sync-period-us", fmt::format("{}", std::llround(s.period_s * 1e6))});
+      }
+      procs.push_back(Child::spawn(broker, "", (out / "canbus.log").string()));
       std::this_thread::sleep_for(std::chrono::milliseconds(200));
     }
     std::string joints_arg, init_q;

@@ -53,8 +53,8 @@ const char* to_string(FaultKind kind) noexcept;
 // A rule applies to frames with (id & mask) == (match_id & mask); it fires with probability
 // `rate` per matching frame (a seeded RNG: the same seed and traffic give the same faults).
 // corrupt flips one random bit of the payload (frames without payload are left alone and not
-// counted); delay holds the frame back delay_ns before it enters arbitration; duplicate
-// sends it twice in a row.
+// counted); delay holds the frame back delay_ns before it enters arbitration (on the bus's
+// clock: wall-clock ns, or virtual ns in virtual time); duplicate sends it twice in a row.
 struct FaultRule {
   FaultKind kind = FaultKind::drop;
   std::uint32_t match_id = 0;
@@ -65,9 +65,34 @@ struct FaultRule {
 // "drop:rate=0.01,id=0x100,mask=0x7ff" / "delay:rate=0.02,us=3000"; false + message on error.
 bool parse_fault_rule(const std::string& text, FaultRule& out, std::string& error);
 
-// ---- the bus model (pure; the broker runs it on CLOCK_MONOTONIC, tests on virtual time) ----
-
 inline constexpr std::size_t kMaxFaultRules = 8;
+
+// What the rules decided for one frame (a corruption is applied to the frame in place).
+struct FaultDecision {
+  bool drop = false;
+  bool duplicate = false;
+  std::int64_t delay_ns = 0;
+};
+
+// The rules and their RNG (splitmix64, identical on every platform). One draw per matching
+// rule and frame whether or not an earlier rule fired, so the fault pattern depends only on
+// the seed and the sequence of frames decided.
+class FaultInjector {
+ public:
+  FaultInjector(const std::array<FaultRule, kMaxFaultRules>& rules, std::size_t count,
+                std::uint64_t seed) noexcept;
+  FaultDecision decide(CanFrame& frame) noexcept;
+  const std::array<std::uint64_t, kFaultKinds>& injected() const noexcept { return injected_; }
+
+ private:
+  std::uint64_t next_random() noexcept;
+  std::array<FaultRule, kMaxFaultRules> rules_;
+  std::size_t count_;
+  std::uint64_t rng_;
+  std::array<std::uint64_t, kFaultKinds> injected_{};
+};
+
+// ---- the bus model (pure; the broker runs it on CLOCK_MONOTONIC or on virtual time) ---------
 
 struct BusModelConfig {
   TimingConfig timing;
@@ -87,8 +112,17 @@ struct BusStats {
   std::uint64_t deliveries = 0;         // copies handed to receivers (broker)
   std::uint64_t receiver_overflow = 0;  // copies lost because a receiver did not keep up
   std::array<std::uint64_t, kFaultKinds> injected{};  // by FaultKind
-  std::uint64_t elapsed_ns = 0;                       // since the broker started (broker)
-  std::uint32_t nodes = 0;                            // connected nodes now (broker)
+  std::uint64_t elapsed_ns = 0;  // on the bus's clock since the broker started (virtual in
+                                 // virtual time: the load below is then per simulated second)
+  std::uint32_t nodes = 0;       // connected nodes now (broker)
+  // Virtual time only (VirtualTimeBus): the SYNC cycles and how the bus fared in them.
+  std::uint64_t cycles = 0;             // SYNC cycles begun
+  std::uint64_t cycle_overruns = 0;     // SYNCs that found the bus still busy (late cycles)
+  std::uint64_t max_cycle_bits = 0;     // most bit times in one closed cycle
+  std::uint64_t max_cycle_busy_ns = 0;  // longest bus occupation in one closed cycle
+  std::uint64_t waves = 0;              // rounds of arbitration (see VirtualTimeBus)
+  std::uint64_t settle_timeouts = 0;    // rounds begun without a node that did not settle
+  std::uint64_t wall_ns = 0;            // wall-clock time since the broker started (broker)
 };
 
 struct BusDelivery {
@@ -105,8 +139,17 @@ class BusModel {
   // Moves the model to `now`, writing completed frames in bus order; returns how many (at most
   // max; call again if it returned max).
   std::size_t advance(TimeNs now, BusDelivery* out, std::size_t max) noexcept;
+  // One busy period from `start` (at or after bus_free_ns()): carries the frames ready at
+  // `start` and then, back to back, every frame that is ready when the bus becomes free; stops
+  // when the bus would fall idle (frames held back to a later instant stay). Same output rules
+  // as advance(); call again with the same start while it returns max.
+  std::size_t drain(TimeNs start, BusDelivery* out, std::size_t max) noexcept;
   // Earliest instant at which advance() would produce or start something; false if idle.
   bool next_event(TimeNs& at) const noexcept;
+  // When the bus is free of the frame on it (or was last freed); 0 before any transmission.
+  TimeNs bus_free_ns() const noexcept { return in_flight_ ? flight_end_ns_ : bus_free_ns_; }
+  // Frames waiting or on the bus.
+  bool busy() const noexcept { return in_flight_ || !pending_.empty(); }
   const BusStats& stats() const noexcept { return stats_; }
   const BusModelConfig& config() const noexcept { return config_; }
 
@@ -121,9 +164,10 @@ class BusModel {
   bool pick(TimeNs at, std::size_t& index) const noexcept;
   void remove(std::size_t index) noexcept;
   void enqueue(const CanFrame& frame, int source, TimeNs ready) noexcept;
-  std::uint64_t next_random() noexcept;
+  void count_on_bus(const CanFrame& frame) noexcept;
 
   BusModelConfig config_;
+  FaultInjector faults_;
   std::vector<Entry> pending_;  // capacity reserved at construction; never grows past it
   bool in_flight_ = false;
   Entry flight_{};
@@ -131,8 +175,115 @@ class BusModel {
   TimeNs bus_free_ns_ = 0;
   bool bus_used_ = false;
   std::uint64_t order_ = 0;
-  std::uint64_t rng_;
   BusStats stats_;
+};
+
+// ---- virtual time (lockstep) -----------------------------------------------------------------
+
+// In lockstep the SYNC producer holds time, so the bus need not wait for the wall clock: it
+// runs the same BusModel on a virtual clock and hands frames over as soon as their order is
+// known. That order is only known once every node has reacted to what it was given, so each
+// node reports when it has read everything and blocks (a "wait" record, sent by the loopback
+// node client before it blocks in receive()). The bus then runs in waves:
+//
+//  1. Collect: frames from the nodes are kept, each node's in the order it sent them, until
+//     every node has settled (it has read every frame handed to it, has blocked in receive()
+//     since, and sent nothing after that), or until a node has taken settle_timeout_ns of wall
+//     time: that node is then treated as stalled and not waited for again until it reports.
+//  2. Arbitrate: the wave starts at the virtual instant the bus is free (never earlier than the
+//     previous wave's). A wave holding the n-th SYNC (standard data frame, id sync_id) starts
+//     no earlier than origin + n * sync_period_ns, origin being the first SYNC's start: cycles
+//     are the lockstep's own. Its frames enter the model at that instant in the order the bus
+//     would carry them (faults are drawn in that order, so they depend only on the traffic),
+//     and the model carries them with the usual rules: each node's oldest frame competes, the
+//     lowest arbitration key wins, worst-case bit times, no preemption.
+//  3. Deliver: every frame the busy period carried is handed over at once, stamped with its
+//     virtual end of transmission. A frame an injected delay holds back to a later virtual
+//     instant waits for a later wave; when every node has settled and only such frames are
+//     left, virtual time jumps to the first of them.
+//
+// Nothing here waits on a clock: the wall-clock time passed in serves only the settle deadline.
+// A node's reactions never join the busy period that provoked them (they come in the next
+// wave, at its end); in lockstep that is the order a fast machine gets from the wall-clock
+// model, made deterministic.
+struct VirtualTimeConfig {
+  bool enabled = false;
+  std::int64_t sync_period_ns = 1'000'000;
+  std::uint32_t sync_id = 0x080;  // CANopen SYNC
+  std::int64_t settle_timeout_ns = 1'000'000'000;
+};
+
+class VirtualTimeBus {
+ public:
+  static constexpr std::size_t kMaxNodes = 64;
+  VirtualTimeBus(const BusModelConfig& model, const VirtualTimeConfig& config);
+
+  // Nodes by the broker's tag. A node that joins has nothing to react to: settled.
+  void node_joined(int tag) noexcept;
+  void node_left(int tag) noexcept;
+  // A frame from a node (kept for the next wave); the node is busy until it reports waiting.
+  // False if the collection is full (the frame is counted in queue_overflow and dropped).
+  bool frame_from(int tag, const CanFrame& frame) noexcept;
+  // The node has read `consumed` frames in all and is about to block for more.
+  void node_waiting(int tag, std::uint64_t consumed) noexcept;
+  // The broker handed `frames` more frames to the node's socket.
+  void delivered(int tag, std::uint64_t frames) noexcept;
+
+  // True if a wave should run now: there is something to carry and every node has settled
+  // (or the settle deadline, on the wall clock `wall_now`, has passed).
+  bool wave_due(TimeNs wall_now) noexcept;
+  // The wall-clock instant at which wave_due() would give up waiting; false if not waiting.
+  bool settle_deadline(TimeNs& wall_at) const noexcept;
+  // Runs the due wave, writing what it carried in bus order (at most max; call again while it
+  // returns max: the wave is still open).
+  std::size_t run_wave(BusDelivery* out, std::size_t max) noexcept;
+
+  bool settled(int tag) const noexcept;
+  // Nothing to carry and every node settled: the bus is quiet until a node sends.
+  bool quiet() const noexcept { return held_.empty() && !model_.busy() && everyone_settled(); }
+  TimeNs now_ns() const noexcept { return now_ns_; }
+  // The model's statistics with the cycle figures; elapsed_ns is the virtual time.
+  BusStats stats() const noexcept;
+  const BusModel& model() const noexcept { return model_; }
+
+ private:
+  struct Node {
+    int tag = -1;  // -1: slot free
+    std::uint64_t delivered = 0;
+    std::uint64_t consumed = 0;  // last reported
+    bool busy = false;           // sent frames since it last reported waiting
+    bool stalled = false;
+  };
+  struct Held {
+    CanFrame frame;
+    int tag;
+    std::size_t next_same_node;  // index of the node's next frame in held_, or npos
+  };
+  Node* find(int tag) noexcept;
+  const Node* find(int tag) const noexcept;
+  bool everyone_settled() const noexcept;
+  bool is_sync(const CanFrame& frame) const noexcept;
+  TimeNs begin_wave() noexcept;
+  void submit_in_bus_order(TimeNs start) noexcept;
+  void close_cycle(TimeNs start, TimeNs nominal) noexcept;
+
+  VirtualTimeConfig config_;
+  BusModel model_;
+  std::array<Node, kMaxNodes> nodes_{};
+  std::vector<Held> held_;  // capacity reserved at construction
+  std::vector<std::size_t> heads_;
+  bool wave_open_ = false;
+  TimeNs wave_start_ = 0;
+  TimeNs now_ns_ = 0;
+  bool waiting_ = false;
+  TimeNs waiting_since_ = 0;
+  // SYNC cycles
+  std::uint64_t syncs_ = 0;
+  TimeNs origin_ns_ = 0;
+  std::uint64_t cycle_bits_start_ = 0;
+  std::uint64_t cycle_busy_start_ = 0;
+  std::uint64_t cycles_ = 0, overruns_ = 0, max_cycle_bits_ = 0, max_cycle_busy_ns_ = 0;
+  std::uint64_t waves_ = 0, settle_timeouts_ = 0, collect_overflow_ = 0;
 };
 
 // ---- broker ----------------------------------------------------------------------------------
@@ -140,7 +291,8 @@ class BusModel {
 struct BrokerConfig {
   std::string name;
   BusModelConfig model;
-  int idle_exit_ms = -1;  // >= 0: exit this long after the last node left (once one came)
+  VirtualTimeConfig virtual_time;  // enabled: the bus runs on the lockstep's clock
+  int idle_exit_ms = -1;           // >= 0: exit this long after the last node left (once one came)
   bool verbose = false;
 };
 
@@ -161,8 +313,9 @@ class LoopbackBroker {
   // "frames=... bits=... load=...bit/s (...% of 1000000) injected drop=... ..."
   std::string stats_line() const;
 
+  struct Impl;  // hal/loopback/broker_impl.h
+
  private:
-  struct Impl;
   explicit LoopbackBroker(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
