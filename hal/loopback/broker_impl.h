@@ -81,6 +81,7 @@ struct LoopbackBroker::Impl {
   std::int64_t wall_clock_wait_ns(TimeNs now) const;  // -1: no timer needed
   // broker_virtual_time.cpp
   void virtual_time_pass(TimeNs wall_now);
+  bool held_for_sender() const;  // an outbox holds only its receiver's own frames
   std::int64_t virtual_time_wait_ns(TimeNs wall_now) const;
 
   // broker_deliver.cpp

@@ -37,8 +37,22 @@ void LoopbackBroker::Impl::virtual_time_pass(TimeNs wall_now) {
     }
     flush(false);  // also tells the bus what each node was given: busy until they report
   }
-  // Quiet: nobody reacts to anything, so the frames that waited for company go now.
-  if (vbus.quiet()) flush(true);
+  // Frames held for their own sender go once nothing else will come for it: when the bus has
+  // nothing to carry and every node has settled (or the settle deadline stalled the rest).
+  if (!vbus.carrying()) {
+    if (!held_for_sender()) {
+      vbus.stop_waiting();  // nothing waits for the nodes: no deadline
+    } else if (vbus.all_settled(wall_now)) {
+      flush(true);
+    }
+  }
+}
+
+bool LoopbackBroker::Impl::held_for_sender() const {
+  for (const Outbox& box : outboxes) {
+    if (box.count > 0 && !box.others) return true;
+  }
+  return false;
 }
 
 std::int64_t LoopbackBroker::Impl::virtual_time_wait_ns(TimeNs wall_now) const {

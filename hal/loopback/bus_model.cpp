@@ -105,12 +105,18 @@ std::size_t BusModel::advance(TimeNs now, BusDelivery* out, std::size_t max) noe
 }
 
 std::size_t BusModel::drain(TimeNs start, BusDelivery* out, std::size_t max) noexcept {
-  // advance(start) starts what is ready at start; each advance(end of flight) completes that
-  // frame and starts the next one only if it is ready by then, so the loop ends where the bus
-  // would fall idle. Without the timing model frames take no time: advance(start) is all.
-  std::size_t n = advance(start, out, max);
-  while (n < max && in_flight_) n += advance(flight_end_ns_, out + n, max - n);
-  return n;
+  // advance(at) starts what is ready at `at`; advance(end of flight) completes that frame and
+  // starts the next one only if it is ready by then, so the loop ends where the bus would fall
+  // idle. A call that stopped at max resumes where the bus was freed last. Without the timing
+  // model frames take no time: advance(start) is all.
+  TimeNs at = start;
+  if (bus_used_ && elapsed_ns(bus_free_ns_, at) > 0) at = bus_free_ns_;
+  std::size_t n = 0;
+  for (;;) {
+    n += advance(at, out + n, max - n);
+    if (n >= max || !in_flight_) return n;
+    at = flight_end_ns_;
+  }
 }
 
 bool BusModel::next_event(TimeNs& at) const noexcept {

@@ -88,10 +88,11 @@ bool VirtualTimeBus::everyone_settled() const noexcept {
 
 bool VirtualTimeBus::wave_due(TimeNs wall_now) noexcept {
   if (wave_open_) return true;
-  if (held_.empty() && !model_.busy()) {
-    waiting_ = false;
-    return false;
-  }
+  if (!carrying()) return false;
+  return all_settled(wall_now);
+}
+
+bool VirtualTimeBus::all_settled(TimeNs wall_now) noexcept {
   if (everyone_settled()) {
     waiting_ = false;
     return true;

@@ -1,6 +1,6 @@
 # Unit tests of the hardware abstraction layer (no wall-clock timing assertions: the timer and
 # the bus model run on ManualClock / virtual time).
 dservo_add_test(hal_unit_tests unit
-  SOURCES hal_frame_test.cpp hal_timer_test.cpp hal_inproc_test.cpp hal_bus_model_test.cpp
+  SOURCES hal_frame_test.cpp hal_timer_test.cpp hal_inproc_test.cpp hal_bus_model_test.cpp hal_virtual_time_test.cpp
           hal_loopback_test.cpp hal_factory_test.cpp
   LIBS dservo_hal)

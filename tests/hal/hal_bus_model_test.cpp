@@ -119,6 +119,32 @@ TEST(BusModelTiming, AFrameOnTheBusIsNotPreemptedByAHigherPriorityOne) {
   EXPECT_FALSE(m.next_event(next));
 }
 
+// drain(): one busy period, back to back from its start, stopping where the bus would fall
+// idle (a frame held back to later stays), resumable when the output is full.
+TEST(BusModelTiming, DrainCarriesOneBusyPeriodAndResumesWhenTheOutputIsFull) {
+  BusModelConfig c;
+  c.timing.enabled = true;
+  c.rules[0] = FaultRule{FaultKind::delay, 0x7ff, 0x7ff, 1.0, 5'000'000};
+  c.rule_count = 1;
+  BusModel m(c);
+  for (int i = 0; i < 5; ++i) m.submit(frame(0x100 + static_cast<std::uint32_t>(i)), 1, 1000);
+  m.submit(frame(0x7ff), 2, 1000);  // held back 5 ms
+  BusDelivery out[3];
+  ASSERT_EQ(m.drain(1000, out, 3), 3u);
+  EXPECT_EQ(out[2].on_bus_ns, 1000u + 3 * 135'000u);
+  ASSERT_EQ(m.drain(1000, out, 3), 2u) << "resumes where the bus was freed";
+  EXPECT_EQ(out[0].frame.id, 0x103u);
+  EXPECT_EQ(out[1].on_bus_ns, 1000u + 5 * 135'000u);
+  EXPECT_TRUE(m.busy()) << "the held frame waits";
+  EXPECT_EQ(m.drain(m.bus_free_ns(), out, 3), 0u) << "not ready: the bus falls idle";
+  TimeNs at = 0;
+  ASSERT_TRUE(m.next_event(at));
+  EXPECT_EQ(at, 5'001'000u);
+  ASSERT_EQ(m.drain(at, out, 3), 1u);
+  EXPECT_EQ(out[0].on_bus_ns, 5'001'000u + 135'000u);
+  EXPECT_FALSE(m.busy());
+}
+
 TEST(BusModelTiming, WithoutTimingFramesPassInSubmissionOrderAtOnce) {
   BusModel m(BusModelConfig{});
   for (std::uint32_t id : {0x300u, 0x100u, 0x200u}) m.submit(frame(id), 1, 500);

@@ -210,6 +210,155 @@ TEST(LoopbackBus, InjectedFaultsAreCountedByTheBroker) {
   EXPECT_EQ(s.receiver_overflow, 0u);
 }
 
+BrokerConfig virtual_config(const std::string& name, std::uint32_t bitrate) {
+  BrokerConfig c = config_for(name);
+  c.model.timing.enabled = true;
+  c.model.timing.nominal_bitrate = bitrate;
+  c.virtual_time.enabled = true;
+  c.virtual_time.sync_period_ns = 1'000'000;
+  return c;
+}
+
+// At 10 bit/s a 2-byte frame takes 7.5 s on the wall-clock model: four of them, 30 s. On
+// virtual time they arrive at once (well inside the failure bound), in arbitration order,
+// stamped with their virtual ends of transmission.
+TEST(LoopbackBus, VirtualTimeHandsFramesOverWithoutWaitingForTheirBitTimes) {
+  const std::string name = unique_name("vslow");
+  Broker broker(virtual_config(name, 10));
+  auto go = node("loopback:" + name);
+  std::unique_ptr<CanBus> tx[4] = {node("loopback:" + name), node("loopback:" + name),
+                                   node("loopback:" + name), node("loopback:" + name)};
+  auto b = node("loopback:" + name);
+  CanFrame f;
+  // Lockstep style: everyone reacts to a frame, so the bus knows when all reactions are in.
+  ASSERT_EQ(go->send(frame(0x050, 0), kGenerous), Status::ok);
+  EXPECT_EQ(go->receive(f, Timeout::from_ms(1)), Status::timeout);  // reports: nothing more
+  int i = 0;
+  for (std::uint32_t id : {0x700u, 0x300u, 0x100u, 0x200u}) {
+    ASSERT_EQ(tx[i]->receive(f, kGenerous), Status::ok);
+    EXPECT_EQ(f.id, 0x050u);
+    ASSERT_EQ(tx[i]->send(frame(id, 0), kGenerous), Status::ok);
+    (void)tx[i]->receive(f, Timeout::from_ms(1));  // blocks: the frame goes, with the report
+    ++i;
+  }
+  ASSERT_EQ(b->receive(f, kGenerous), Status::ok);
+  EXPECT_EQ(f.id, 0x050u);
+  EXPECT_EQ(f.timestamp_ns, 7'500'000'000u);
+  std::vector<std::uint32_t> got;
+  std::vector<TimeNs> stamps;
+  while (got.size() < 4 && b->receive(f, kGenerous) == Status::ok) {
+    got.push_back(f.id);
+    stamps.push_back(f.timestamp_ns);
+  }
+  EXPECT_EQ(got, (std::vector<std::uint32_t>{0x100, 0x200, 0x300, 0x700}));
+  for (std::size_t k = 0; k < stamps.size(); ++k) {
+    EXPECT_EQ(stamps[k], (k + 2) * 7'500'000'000u) << k;
+  }
+  BusStats s;
+  ASSERT_EQ(query_loopback_stats(name, s, kGenerous), Status::ok);
+  EXPECT_EQ(s.settle_timeouts, 0u);
+  EXPECT_EQ(s.bits_on_bus, 5u * 75u);
+  EXPECT_GE(s.elapsed_ns, 37'500'000'000u) << "virtual";
+}
+
+// The lockstep exchange: a SYNC producer and three joints, the first joint slow to answer. On
+// the wall clock the answers arrive in the order the joints happen to finish; on virtual time
+// the bus waits for all three and arbitrates: always 0x201, 0x202, 0x203, at the same virtual
+// instants (SYNC wave at k ms: SYNC 55 us, three 135-us TPDO1s, then the answers).
+TEST(LoopbackBus, VirtualTimeOrdersLockstepAnswersByArbitrationWhateverTheSchedule) {
+  const std::string name = unique_name("vlock");
+  Broker broker(virtual_config(name, 1'000'000));
+  auto holder = node("loopback:" + name);
+  constexpr int kCycles = 20;
+  std::vector<std::thread> joints;
+  for (std::uint32_t j = 1; j <= 3; ++j) {
+    auto bus = node("loopback:" + name);
+    CanFilterTable t;
+    ASSERT_EQ(t.add(CanFilter{0x080, 0x7ff, 0}), Status::ok);
+    ASSERT_EQ(t.add(CanFilter{0x180 + j, 0x7ff, 0}), Status::ok);
+    ASSERT_EQ(bus->set_filters(t), Status::ok);
+    joints.emplace_back([j, b = std::shared_ptr<CanBus>(std::move(bus))] {
+      for (int k = 0; k < kCycles; ++k) {
+        CanFrame f;
+        if (b->receive(f, kGenerous) != Status::ok || f.id != 0x080) return;
+        if (b->receive(f, kGenerous) != Status::ok || f.id != 0x180 + j) return;
+        if (j == 1) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+        CanFrame r;
+        r.id = 0x200 + j;
+        r.len = 8;
+        r.data[0] = static_cast<std::uint8_t>(k);
+        if (b->send(r, kGenerous) != Status::ok) return;
+      }
+      CanFrame f;
+      (void)b->receive(f, Timeout::from_ms(100));  // reports the last answer
+    });
+  }
+  for (int k = 0; k < kCycles; ++k) {
+    CanFrame s;
+    s.id = 0x080;
+    ASSERT_EQ(holder->send(s, kGenerous), Status::ok);
+    for (std::uint32_t j = 1; j <= 3; ++j) {
+      CanFrame t;
+      t.id = 0x180 + j;
+      t.len = 8;
+      ASSERT_EQ(holder->send(t, kGenerous), Status::ok);
+    }
+    for (std::uint32_t j = 1; j <= 3; ++j) {
+      CanFrame r;
+      ASSERT_EQ(holder->receive(r, kGenerous), Status::ok);
+      EXPECT_EQ(r.id, 0x200 + j) << "cycle " << k;
+      EXPECT_EQ(r.data[0], k);
+      EXPECT_EQ(r.timestamp_ns, static_cast<TimeNs>(k) * 1'000'000u + 460'000u + j * 135'000u)
+          << "cycle " << k;
+    }
+  }
+  for (std::thread& t : joints) t.join();
+  BusStats st;
+  ASSERT_EQ(query_loopback_stats(name, st, kGenerous), Status::ok);
+  EXPECT_EQ(st.cycles, static_cast<std::uint64_t>(kCycles));
+  EXPECT_EQ(st.max_cycle_bits, 55u + 6u * 135u);
+  EXPECT_EQ(st.cycle_overruns, 0u);
+  EXPECT_EQ(st.settle_timeouts, 0u);
+}
+
+// A node's own frames come back on virtual time too: in bus order, once the other nodes have
+// reacted to what they got (so a SYNC producer is not woken for its own frames while the
+// joints work).
+TEST(LoopbackBus, OwnFramesComeBackOnVirtualTimeOnceTheOthersHaveReacted) {
+  const std::string name = unique_name("vown");
+  Broker broker(virtual_config(name, 1'000'000));
+  auto a = node("loopback:" + name + "?own=1");
+  auto b = node("loopback:" + name);
+  ASSERT_EQ(a->send(frame(1, 1), kGenerous), Status::ok);
+  CanFrame f;
+  EXPECT_EQ(a->receive(f, Timeout::from_ms(1)), Status::timeout) << "b has not reacted yet";
+  ASSERT_EQ(b->receive(f, kGenerous), Status::ok);
+  EXPECT_EQ(f.id, 1u);
+  EXPECT_EQ(b->receive(f, Timeout::from_ms(1)), Status::timeout);  // reports: done
+  ASSERT_EQ(a->receive(f, kGenerous), Status::ok);
+  EXPECT_EQ(f.id, 1u);
+  BusStats s;
+  ASSERT_EQ(query_loopback_stats(name, s, kGenerous), Status::ok);
+  EXPECT_EQ(s.settle_timeouts, 0u);
+}
+
+// ...and if another node never reacts, they come back after the settle deadline.
+TEST(LoopbackBus, OwnFramesComeBackOnVirtualTimeEvenIfAnotherNodeHangs) {
+  const std::string name = unique_name("vhang");
+  BrokerConfig c = virtual_config(name, 1'000'000);
+  c.virtual_time.settle_timeout_ns = 100'000'000;
+  Broker broker(c);
+  auto a = node("loopback:" + name + "?own=1");
+  auto hung = node("loopback:" + name);  // never reads
+  ASSERT_EQ(a->send(frame(1, 1), kGenerous), Status::ok);
+  CanFrame f;
+  ASSERT_EQ(a->receive(f, kGenerous), Status::ok);
+  EXPECT_EQ(f.id, 1u);
+  BusStats s;
+  ASSERT_EQ(query_loopback_stats(name, s, kGenerous), Status::ok);
+  EXPECT_EQ(s.settle_timeouts, 1u);
+}
+
 TEST(LoopbackBus, MissingBrokerGivesAnErrorThatSaysHowToStartIt) {
   OpenResult r = open_bus("loopback:" + unique_name("nobody"));
   EXPECT_FALSE(r);

@@ -229,8 +229,7 @@ class VirtualTimeBus {
   // The broker handed `frames` more frames to the node's socket.
   void delivered(int tag, std::uint64_t frames) noexcept;
 
-  // True if a wave should run now: there is something to carry and every node has settled
-  // (or the settle deadline, on the wall clock `wall_now`, has passed).
+  // True if a wave should run now: there is something to carry and all_settled().
   bool wave_due(TimeNs wall_now) noexcept;
   // The wall-clock instant at which wave_due() would give up waiting; false if not waiting.
   bool settle_deadline(TimeNs& wall_at) const noexcept;
@@ -238,9 +237,16 @@ class VirtualTimeBus {
   // returns max: the wave is still open).
   std::size_t run_wave(BusDelivery* out, std::size_t max) noexcept;
 
+  // True once every node has settled, or (on the wall clock `wall_now`) the settle deadline
+  // has passed since this was first asked in vain: the nodes that did not settle are then
+  // stalled. wave_due() asks it when there is something to carry; the broker also asks it
+  // before it hands back frames it held for their own sender.
+  bool all_settled(TimeNs wall_now) noexcept;
+  // Nothing waits for the nodes any more: the settle deadline is disarmed.
+  void stop_waiting() noexcept { waiting_ = false; }
+  // Frames collected, waiting for the bus, or a wave not finished.
+  bool carrying() const noexcept { return wave_open_ || !held_.empty() || model_.busy(); }
   bool settled(int tag) const noexcept;
-  // Nothing to carry and every node settled: the bus is quiet until a node sends.
-  bool quiet() const noexcept { return held_.empty() && !model_.busy() && everyone_settled(); }
   TimeNs now_ns() const noexcept { return now_ns_; }
   // The model's statistics with the cycle figures; elapsed_ns is the virtual time.
   BusStats stats() const noexcept;
