@@ -1,26 +1,114 @@
 #!/usr/bin/env bash
 # System benchmarks, measured side by side in one run (not tests: figures for people):
-#   1. the lockstep real-time factor of the default scenario (simulated / wall time, 3 runs);
-#   2. in real time, the firmware loop's wake-up latency against cyclictest (rt-tests) on the
+#   1. the lockstep real-time factor of the default scenario, the loopback bus on virtual time
+#      (what `dservo run` does in lockstep) against the wall-clock bus model of the same build
+#      (DSERVO_CANBUS_CLOCK=wall), and against BASELINE's build if given; runs alternate
+#      A B A B ... and the ratio is taken pair by pair, so a drift of the machine's speed during
+#      the call hits both sides. Every run's telemetry.csv and plant.csv must be the same bytes,
+#      and its candump.log the same frames in every cycle;
+#   2. the same for the bus path alone: the lockstep cycle's traffic with nothing computed
+#      (hal_lockstep_pattern: one SYNC producer and three joints, each its own process);
+#   3. in real time, the firmware loop's wake-up latency against cyclictest (rt-tests) on the
 #      same machine, one right after the other, same scheduling class (SCHED_OTHER);
-#   3. the bus load per 1 ms cycle for 2, 3 and 6 joints, classic CAN 1 Mbit/s and CAN FD.
-# Usage: tests/bench/system_bench.sh [BUILD_DIR]   (default build/release)
+#   4. the bus load per 1 ms cycle for 2, 3 and 6 joints, classic CAN 1 Mbit/s and CAN FD.
+# Usage: [BASELINE=OTHER_BUILD_DIR] [PAIRS=5] tests/bench/system_bench.sh [BUILD_DIR]
+#   (default build/release; BASELINE: e.g. a build of the commit before, to compare programs)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 build=${1:-build/release}
+pairs=${PAIRS:-5}
+baseline=${BASELINE:-}
 dservo=$build/tools/dservo/dservo
 scen=host_sim/scenarios/puma560-scheme3-ff.yaml
 work=$(mktemp -d /tmp/dservo-bench.XXXXXX)
+trap 'rm -rf "$work"' EXIT
 py=python3; [[ -x /usr/bin/python3 ]] && py=/usr/bin/python3
-echo "machine: $(nproc) cores, $(lscpu | sed -n 's/^Model name: *//p'), load $(cut -d' ' -f1-3 /proc/loadavg), $(date -u +%F)"
+load() { cut -d' ' -f1-3 /proc/loadavg; }
+echo "machine: $(nproc) cores, $(lscpu | sed -n 's/^Model name: *//p'), $(date -u '+%F %H:%M UTC'), load $(load)"
 
-echo; echo "1. lockstep real-time factor, $scen (3 joints, 2.0 s simulated)"
-for i in 1 2 3; do
-  "$dservo" run "$scen" --no-plot --quiet --json --out "$work/lock$i" > /dev/null
-  "$py" -c "import json,sys; s=json.load(open(sys.argv[1])); print(f'   run $i: {s[\"real_time_factor\"]:.2f} x real time ({s[\"cycles\"]} cycles in {s[\"wall_time_s\"]:.2f} s)')" "$work/lock$i/sim-summary.json"
+# --- 1. the default scenario --------------------------------------------------------------
+names=(virtual wall)
+declare -A cmd env
+cmd[virtual]=$dservo; env[virtual]=
+cmd[wall]=$dservo; env[wall]=DSERVO_CANBUS_CLOCK=wall
+if [[ -n $baseline ]]; then
+  names+=(baseline); cmd[baseline]=$baseline/tools/dservo/dservo; env[baseline]=
+fi
+echo; echo "1. lockstep real-time factor, $scen (3 joints, 2.0 s simulated), $pairs rounds of: ${names[*]}"
+echo "   virtual: the bus on virtual time; wall: DSERVO_CANBUS_CLOCK=wall, the bus model on the wall clock${baseline:+; baseline: $baseline}"
+for ((i = 1; i <= pairs; i++)); do
+  for n in "${names[@]}"; do
+    out=$work/$n-$i
+    env ${env[$n]} "${cmd[$n]}" run "$scen" --no-plot --quiet --json --bus "loopback:bench-$$-$n" --out "$out" > /dev/null
+    echo "$n $i $("$py" -c "import json,sys; s=json.load(open(sys.argv[1])); print(s['real_time_factor'], s['wall_time_s'])" "$out/sim-summary.json")" >> "$work/rtf.txt"
+  done
 done
+"$py" - "$work" "${names[@]}" <<'PY'
+import sys, statistics, pathlib, collections
+work = pathlib.Path(sys.argv[1]); names = sys.argv[2:]
+rtf = collections.defaultdict(dict)
+for line in (work / "rtf.txt").read_text().split("\n"):
+    if line:
+        n, i, r, w = line.split(); rtf[n][int(i)] = float(r)
+for n in names:
+    v = [rtf[n][i] for i in sorted(rtf[n])]
+    print(f"   {n:9s} median {statistics.median(v):6.2f} x real time   (runs: {' '.join(f'{x:.2f}' for x in v)})")
+for n in names[1:]:
+    r = [rtf["virtual"][i] / rtf[n][i] for i in sorted(rtf[n])]
+    print(f"   virtual / {n}: median {statistics.median(r):.2f}   (pairs: {' '.join(f'{x:.2f}' for x in r)})")
+# The same run, however the bus keeps time: identical tables, and the same frames in every
+# cycle of the candump log (their order within a cycle is arbitration on virtual time, the
+# nodes' scheduling on the wall clock; the start-up heartbeats before cycle 0 are paced by the
+# wall clock and left out).
+def frames(p):
+    lines = [l.split() for l in p.read_text().split("\n") if l]
+    first = next(k for k, l in enumerate(lines) if l[2].startswith("080#"))
+    c = collections.defaultdict(list)
+    for t, _, f in lines[first:]:
+        if not (t == "(0.000000)" and f.startswith("7")): c[t].append(f)
+    return {t: sorted(v) for t, v in c.items()}
+runs = sorted(p for p in work.iterdir() if p.is_dir())
+ref = runs[0]
+bad = []
+for p in runs[1:]:
+    for f in ("telemetry.csv", "plant.csv"):
+        if (p / f).read_bytes() != (ref / f).read_bytes(): bad.append(f"{p.name}/{f}")
+    if frames(p / "candump.log") != frames(ref / "candump.log"): bad.append(f"{p.name}/candump.log")
+print(f"   outputs of all {len(runs)} runs: " + ("identical telemetry.csv and plant.csv, the same frames in every cycle" if not bad else "DIFFER: " + " ".join(bad)))
+if bad: sys.exit(1)
+PY
+echo "   load after: $(load)"
 
-echo; echo "2. wake-up latency of a 1 kHz loop (us), SCHED_OTHER, 2000 cycles each"
+# --- 2. the bus path alone ------------------------------------------------------------------
+pattern=$build/tests/hal/hal_lockstep_pattern
+if [[ -x $pattern ]]; then
+  echo; echo "2. the lockstep cycle's bus traffic alone (nothing computed), 3 joints, 1 Mbit/s, 5000 cycles, $pairs rounds"
+  for ((i = 1; i <= pairs; i++)); do
+    for n in virtual wall; do
+      name=pattern-$$-$n-$i
+      extra=(); [[ $n == virtual ]] && extra=(--virtual-time)
+      "$build/hal/dservo-canbus" "$name" --bitrate 1000000 "${extra[@]}" --idle-exit-ms 100 2> /dev/null &
+      echo "$n $i $("$pattern" --bus "loopback:$name?wait_ms=2000" --cycles 5000 | sed 's/.*cycles_per_s=//')" >> "$work/pattern.txt"
+      wait
+    done
+  done
+  "$py" - "$work/pattern.txt" <<'PY'
+import sys, statistics, collections
+c = collections.defaultdict(dict)
+for line in open(sys.argv[1]).read().split("\n"):
+    if line:
+        n, i, r = line.split(); c[n][int(i)] = float(r)
+for n in ("virtual", "wall"):
+    v = [c[n][i] for i in sorted(c[n])]
+    print(f"   {n:9s} median {statistics.median(v):7.0f} cycles/s = {statistics.median(v) / 1000:.2f} x real time at 1 ms   (runs: {' '.join(f'{x:.0f}' for x in v)})")
+r = [c["virtual"][i] / c["wall"][i] for i in sorted(c["wall"])]
+print(f"   virtual / wall: median {statistics.median(r):.2f}")
+PY
+  echo "   load after: $(load)"
+fi
+
+# --- 3. wake-up latency in real time --------------------------------------------------------
+echo; echo "3. wake-up latency of a 1 kHz loop (us), SCHED_OTHER, 2000 cycles each"
 "$dservo" run "$scen" --mode realtime --no-plot --quiet --json --out "$work/rt" > /dev/null || true
 for j in 1 2 3; do
   "$py" -c "import json,sys; w=json.load(open(sys.argv[1]))['wake_latency_us']; print(f'   dservo-fw joint $j: min {w[\"min\"]:.0f}  mean {w[\"mean\"]:.0f}  p99 <= {w[\"p99_upper\"]:.0f}  max {w[\"max\"]:.0f}  ({w[\"samples\"]} wake-ups)')" "$work/rt/fw$j-summary.json"
@@ -31,6 +119,6 @@ else
   echo "   cyclictest: not installed (apt-get install rt-tests)"
 fi
 
-echo; echo "3. bus load per 1 ms cycle (worst-case bit stuffing: SYNC + per joint one command and one feedback frame)"
+# --- 4. bus load ------------------------------------------------------------------------------
+echo; echo "4. bus load per 1 ms cycle (worst-case bit stuffing: SYNC + per joint one command and one feedback frame)"
 "$build/tests/protocol/dservo_protocol_bus_load_report"
-rm -rf "$work"
