@@ -6,9 +6,10 @@
 //    frames the node has read in all (the broker's bus waits for every node's report before it
 //    arbitrates the next wave: VirtualTimeBus), and
 //  * holds what it sends until then: frames sent while the node reacts go out together with
-//    that report in one sendmmsg (or when kTxHold frames are waiting, or the oldest has waited
-//    kHoldMaxNs of wall time, or at set_filters() and close). On virtual time nothing is lost
-//    by the wait: the bus does not move before the report anyway.
+//    that report in one sendmmsg (or at a receive() that polls and finds nothing, when kTxHold
+//    frames are held, at a send() once the oldest has waited kHoldMaxNs of wall time, at
+//    set_filters() and at close). On virtual time nothing is lost by the wait: the bus does
+//    not move before the report anyway.
 #include <poll.h>
 #include <sys/socket.h>
 #include <sys/un.h>
@@ -176,7 +177,11 @@ class LoopbackNode final : public CanBus {
         const Status r = refill();
         if (r == Status::ok) continue;
         if (r != Status::timeout) return r;
-        if (timeout.is_no_wait()) return Status::timeout;  // not blocking: may still react
+        if (timeout.is_no_wait()) {
+          // Not blocking: the caller may still react, so no report; what it sent goes.
+          if (tx_count_ > 0) (void)flush_tx(detail::Deadline(kFlushTimeout));
+          return Status::timeout;
+        }
       }
       if (virtual_time_ && (consumed_ != reported_ || sent_since_wait_)) {
         const Status w = report_wait();

@@ -6,6 +6,7 @@
 // The broker owns the bus: it gives every frame its place in one global order, applies the
 // timing model and the fault injection (BusModel below) and forwards each frame to every other
 // node (and to the sender when it asked for its own frames); filters apply at the receivers.
+// It runs the model on the wall clock, or in lockstep on virtual time (VirtualTimeBus below).
 #pragma once
 
 #include <array>
@@ -203,9 +204,9 @@ class BusModel {
 //     left, virtual time jumps to the first of them.
 //
 // Nothing here waits on a clock: the wall-clock time passed in serves only the settle deadline.
-// A node's reactions never join the busy period that provoked them (they come in the next
-// wave, at its end); in lockstep that is the order a fast machine gets from the wall-clock
-// model, made deterministic.
+// A node's reactions never join the busy period that provoked them: they come in the next
+// wave, from where the bus fell idle. Given the same frames from each node, the order, the
+// timestamps and the faults are the same however the processes were scheduled.
 struct VirtualTimeConfig {
   bool enabled = false;
   std::int64_t sync_period_ns = 1'000'000;
