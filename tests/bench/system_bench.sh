@@ -2,10 +2,10 @@
 # System benchmarks, measured side by side in one run (not tests: figures for people):
 #   1. the lockstep real-time factor of the default scenario, the loopback bus on virtual time
 #      (what `dservo run` does in lockstep) against the wall-clock bus model of the same build
-#      (DSERVO_CANBUS_CLOCK=wall), and against BASELINE's build if given; runs alternate
-#      A B A B ... and the ratio is taken pair by pair, so a drift of the machine's speed during
-#      the call hits both sides. Every run's telemetry.csv and plant.csv must be the same bytes,
-#      and its candump.log the same frames in every cycle;
+#      (DSERVO_CANBUS_CLOCK=wall), virtual time with every process on one CPU, and BASELINE's
+#      build if given; runs alternate A B C A B C ... and ratios are taken run by run, so a
+#      drift of the machine's speed during the call hits every side. Every run's telemetry.csv
+#      and plant.csv must be the same bytes, and its candump.log the same frames in every cycle;
 #   2. the same for the bus path alone: the lockstep cycle's traffic with nothing computed
 #      (hal_lockstep_pattern: one SYNC producer and three joints, each its own process);
 #   3. in real time, the firmware loop's wake-up latency against cyclictest (rt-tests) on the
@@ -22,28 +22,33 @@ dservo=$build/tools/dservo/dservo
 scen=host_sim/scenarios/puma560-scheme3-ff.yaml
 work=$(mktemp -d /tmp/dservo-bench.XXXXXX)
 trap 'rm -rf "$work"' EXIT
+keep() { trap - EXIT; echo "   (runs kept in $work)"; }
 py=python3; [[ -x /usr/bin/python3 ]] && py=/usr/bin/python3
 load() { cut -d' ' -f1-3 /proc/loadavg; }
 echo "machine: $(nproc) cores, $(lscpu | sed -n 's/^Model name: *//p'), $(date -u '+%F %H:%M UTC'), load $(load)"
 
 # --- 1. the default scenario --------------------------------------------------------------
-names=(virtual wall)
-declare -A cmd env
-cmd[virtual]=$dservo; env[virtual]=
-cmd[wall]=$dservo; env[wall]=DSERVO_CANBUS_CLOCK=wall
+names=(virtual wall one-cpu)
+declare -A cmd env pre
+cmd[virtual]=$dservo; env[virtual]=; pre[virtual]=
+cmd[wall]=$dservo; env[wall]=DSERVO_CANBUS_CLOCK=wall; pre[wall]=
+# The lockstep cycle is a chain (simulator, broker, firmware, broker, simulator): with every
+# process on one CPU no wake-up crosses CPUs.
+cmd[one-cpu]=$dservo; env[one-cpu]=; pre[one-cpu]="taskset -c 0"
 if [[ -n $baseline ]]; then
-  names+=(baseline); cmd[baseline]=$baseline/tools/dservo/dservo; env[baseline]=
+  names+=(baseline); cmd[baseline]=$baseline/tools/dservo/dservo; env[baseline]=; pre[baseline]=
 fi
 echo; echo "1. lockstep real-time factor, $scen (3 joints, 2.0 s simulated), $pairs rounds of: ${names[*]}"
-echo "   virtual: the bus on virtual time; wall: DSERVO_CANBUS_CLOCK=wall, the bus model on the wall clock${baseline:+; baseline: $baseline}"
+echo "   virtual: the bus on virtual time; wall: DSERVO_CANBUS_CLOCK=wall, the bus model on the wall clock;"
+echo "   one-cpu: virtual time, every process on CPU 0 (taskset -c 0)${baseline:+; baseline: $baseline}"
 for ((i = 1; i <= pairs; i++)); do
   for n in "${names[@]}"; do
     out=$work/$n-$i
-    env ${env[$n]} "${cmd[$n]}" run "$scen" --no-plot --quiet --json --bus "loopback:bench-$$-$n" --out "$out" > /dev/null
+    env ${env[$n]} ${pre[$n]} "${cmd[$n]}" run "$scen" --no-plot --quiet --json --bus "loopback:bench-$$-$n" --out "$out" > /dev/null
     echo "$n $i $("$py" -c "import json,sys; s=json.load(open(sys.argv[1])); print(s['real_time_factor'], s['wall_time_s'])" "$out/sim-summary.json")" >> "$work/rtf.txt"
   done
 done
-"$py" - "$work" "${names[@]}" <<'PY'
+"$py" - "$work" "${names[@]}" <<'PY' || keep
 import sys, statistics, pathlib, collections
 work = pathlib.Path(sys.argv[1]); names = sys.argv[2:]
 rtf = collections.defaultdict(dict)
@@ -53,9 +58,9 @@ for line in (work / "rtf.txt").read_text().split("\n"):
 for n in names:
     v = [rtf[n][i] for i in sorted(rtf[n])]
     print(f"   {n:9s} median {statistics.median(v):6.2f} x real time   (runs: {' '.join(f'{x:.2f}' for x in v)})")
-for n in names[1:]:
-    r = [rtf["virtual"][i] / rtf[n][i] for i in sorted(rtf[n])]
-    print(f"   virtual / {n}: median {statistics.median(r):.2f}   (pairs: {' '.join(f'{x:.2f}' for x in r)})")
+for a, b in [("virtual", n) for n in names if n not in ("virtual", "one-cpu")] + [("one-cpu", "virtual")]:
+    r = [rtf[a][i] / rtf[b][i] for i in sorted(rtf[b])]
+    print(f"   {a} / {b}: median {statistics.median(r):.2f}   (pairs: {' '.join(f'{x:.2f}' for x in r)})")
 # The same run, however the bus keeps time: identical tables, and the same frames in every
 # cycle of the candump log (their order within a cycle is arbitration on virtual time, the
 # nodes' scheduling on the wall clock; the start-up heartbeats before cycle 0 are paced by the
@@ -74,7 +79,7 @@ for p in runs[1:]:
     for f in ("telemetry.csv", "plant.csv"):
         if (p / f).read_bytes() != (ref / f).read_bytes(): bad.append(f"{p.name}/{f}")
     if frames(p / "candump.log") != frames(ref / "candump.log"): bad.append(f"{p.name}/candump.log")
-print(f"   outputs of all {len(runs)} runs: " + ("identical telemetry.csv and plant.csv, the same frames in every cycle" if not bad else "DIFFER: " + " ".join(bad)))
+print(f"   outputs of all {len(runs)} runs: " + ("identical telemetry.csv and plant.csv, the same frames in every cycle" if not bad else "DIFFER from " + ref.name + ": " + " ".join(bad)))
 if bad: sys.exit(1)
 PY
 echo "   load after: $(load)"
@@ -84,11 +89,12 @@ pattern=$build/tests/hal/hal_lockstep_pattern
 if [[ -x $pattern ]]; then
   echo; echo "2. the lockstep cycle's bus traffic alone (nothing computed), 3 joints, 1 Mbit/s, 5000 cycles, $pairs rounds"
   for ((i = 1; i <= pairs; i++)); do
-    for n in virtual wall; do
+    for n in virtual wall one-cpu; do
       name=pattern-$$-$n-$i
-      extra=(); [[ $n == virtual ]] && extra=(--virtual-time)
-      "$build/hal/dservo-canbus" "$name" --bitrate 1000000 "${extra[@]}" --idle-exit-ms 100 2> /dev/null &
-      echo "$n $i $("$pattern" --bus "loopback:$name?wait_ms=2000" --cycles 5000 | sed 's/.*cycles_per_s=//')" >> "$work/pattern.txt"
+      extra=(); [[ $n != wall ]] && extra=(--virtual-time)
+      on=(); [[ $n == one-cpu ]] && on=(taskset -c 0)
+      "${on[@]}" "$build/hal/dservo-canbus" "$name" --bitrate 1000000 "${extra[@]}" --idle-exit-ms 100 2> /dev/null &
+      echo "$n $i $("${on[@]}" "$pattern" --bus "loopback:$name?wait_ms=2000" --cycles 5000 | sed 's/.*cycles_per_s=//')" >> "$work/pattern.txt"
       wait
     done
   done
@@ -98,11 +104,12 @@ c = collections.defaultdict(dict)
 for line in open(sys.argv[1]).read().split("\n"):
     if line:
         n, i, r = line.split(); c[n][int(i)] = float(r)
-for n in ("virtual", "wall"):
+for n in ("virtual", "wall", "one-cpu"):
     v = [c[n][i] for i in sorted(c[n])]
     print(f"   {n:9s} median {statistics.median(v):7.0f} cycles/s = {statistics.median(v) / 1000:.2f} x real time at 1 ms   (runs: {' '.join(f'{x:.0f}' for x in v)})")
-r = [c["virtual"][i] / c["wall"][i] for i in sorted(c["wall"])]
-print(f"   virtual / wall: median {statistics.median(r):.2f}")
+for a, b in (("virtual", "wall"), ("one-cpu", "virtual")):
+    r = [c[a][i] / c[b][i] for i in sorted(c[b])]
+    print(f"   {a} / {b}: median {statistics.median(r):.2f}")
 PY
   echo "   load after: $(load)"
 fi
