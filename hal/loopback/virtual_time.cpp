@@ -9,6 +9,21 @@ namespace dservo::hal {
 
 namespace {
 constexpr std::size_t kNone = std::numeric_limits<std::size_t>::max();
+
+// Which of two frames waiting at once the bus carries first: the arbitration key; for two
+// frames with the same identifier (which the wire does not resolve: two nodes must not send
+// one id at the same time, but NMT commands of several masters do) the length and then the
+// payload, compared as the wire would continue bit by bit, so that even then the order does
+// not depend on which node the broker read first. -1, 0 (identical) or 1.
+int bus_order(const CanFrame& a, const CanFrame& b) noexcept {
+  const std::uint64_t ka = arbitration_key(a), kb = arbitration_key(b);
+  if (ka != kb) return ka < kb ? -1 : 1;
+  if (a.len != b.len) return a.len < b.len ? -1 : 1;
+  for (std::size_t i = 0; i < a.len; ++i) {
+    if (a.data[i] != b.data[i]) return a.data[i] < b.data[i] ? -1 : 1;
+  }
+  return 0;
+}
 }  // namespace
 
 VirtualTimeBus::VirtualTimeBus(const BusModelConfig& model, const VirtualTimeConfig& config)
@@ -192,13 +207,11 @@ void VirtualTimeBus::submit_in_bus_order(TimeNs start) noexcept {
   }
   for (;;) {
     std::size_t best = kNone, best_node = 0;
-    std::uint64_t best_key = 0;
     for (std::size_t k = 0; k < heads_.size(); ++k) {
       if (heads_[k] == kNone) continue;
-      const std::uint64_t key = arbitration_key(held_[heads_[k]].frame);
-      if (best == kNone || key < best_key || (key == best_key && heads_[k] < best)) {
+      const int c = best == kNone ? -1 : bus_order(held_[heads_[k]].frame, held_[best].frame);
+      if (c < 0 || (c == 0 && heads_[k] < best)) {  // identical frames: either order is the same
         best = heads_[k];
-        best_key = key;
         best_node = k;
       }
     }

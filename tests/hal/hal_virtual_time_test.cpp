@@ -255,6 +255,29 @@ TEST(VirtualTimeBus, TheReadingOrderOfTheNodesChangesNothingNotEvenTheFaults) {
   EXPECT_GT(a.second.injected[1], 20u);
 }
 
+// Several nodes may send one identifier in the same wave (each joint's NMT command to its own
+// drive on id 0): the wire does not decide between them, the payload does, so the order does
+// not depend on which node the broker read first.
+TEST(VirtualTimeBus, FramesOfOneIdentifierFromSeveralNodesGoInPayloadOrder) {
+  auto run = [](const int (&order)[3]) {
+    Rig r;
+    for (int j : order) {
+      CanFrame nmt = frame(0x000, 2);
+      nmt.data[0] = 0x01;
+      nmt.data[1] = static_cast<std::uint8_t>(j);
+      r.bus.frame_from(j, nmt);
+    }
+    r.settle_all();
+    std::vector<int> got;
+    for (const BusDelivery& d : r.step()) got.push_back(d.frame.data[1]);
+    return got;
+  };
+  const std::vector<int> expected{kJoint1, kJoint2, kJoint3};
+  EXPECT_EQ(run({kJoint1, kJoint2, kJoint3}), expected);
+  EXPECT_EQ(run({kJoint3, kJoint1, kJoint2}), expected);
+  EXPECT_EQ(run({kJoint2, kJoint3, kJoint1}), expected);
+}
+
 // drop, corrupt and duplicate act on a wave as they do on the wall-clock model; delay is
 // measured in virtual time: the frame enters arbitration delay_ns after its wave began, later
 // waves go first, and when nothing else is left virtual time jumps to it.
