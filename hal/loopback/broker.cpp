@@ -1,6 +1,7 @@
 // The loopback bus broker: one epoll loop over non-blocking SOCK_SEQPACKET Unix sockets
 // (Linux leaf: abstract namespace, epoll). The loop's steps live beside it (broker_impl.h).
 #include <fcntl.h>
+#include <poll.h>
 #include <sys/epoll.h>
 #include <sys/socket.h>
 #include <sys/un.h>
@@ -104,6 +105,27 @@ BusStats LoopbackBroker::Impl::merged() const {
   return s;
 }
 
+namespace {
+
+// epoll with a nanosecond timeout (the wall-clock model sleeps until a frame's end of
+// transmission, 55 us and up). epoll_pwait2 needs Linux 5.11; where it is missing (older
+// kernels, tools that do not know it) the epoll descriptor is waited on with ppoll and then
+// read without waiting: the same result with one system call more.
+int wait_events(int epoll_fd, epoll_event* events, int max, const timespec* timeout) {
+  static bool have_pwait2 = true;
+  if (have_pwait2) {
+    const int n = ::epoll_pwait2(epoll_fd, events, max, timeout, nullptr);
+    if (n >= 0 || errno != ENOSYS) return n;
+    have_pwait2 = false;
+  }
+  pollfd p{epoll_fd, POLLIN, 0};
+  const int ready = ::ppoll(&p, 1, timeout, nullptr);
+  if (ready <= 0) return ready;
+  return ::epoll_wait(epoll_fd, events, max, 0);
+}
+
+}  // namespace
+
 LoopbackBroker::LoopbackBroker(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 LoopbackBroker::~LoopbackBroker() = default;
 
@@ -187,8 +209,8 @@ int LoopbackBroker::run() {
       ts.tv_sec = static_cast<time_t>(wait_ns / 1000000000);
       ts.tv_nsec = static_cast<long>(wait_ns % 1000000000);
     }
-    const int ready = ::epoll_pwait2(m.epoll_fd, events.data(), static_cast<int>(events.size()),
-                                     wait_ns >= 0 ? &ts : nullptr, nullptr);
+    const int ready = wait_events(m.epoll_fd, events.data(), static_cast<int>(events.size()),
+                                  wait_ns >= 0 ? &ts : nullptr);
     if (ready < 0 && errno != EINTR) break;
     now = detail::monotonic_now_ns();
     readable.fill(false);
