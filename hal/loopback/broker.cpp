@@ -50,9 +50,8 @@ std::string format_stats(const BusStats& s, const TimingConfig& timing) {
       "receiver_overflow=%llu injected drop=%llu corrupt=%llu duplicate=%llu delay=%llu",
       static_cast<unsigned long long>(s.frames_in),
       static_cast<unsigned long long>(s.frames_on_bus),
-      static_cast<unsigned long long>(s.deliveries),
-      static_cast<unsigned long long>(s.bits_on_bus), secs, load_bps,
-      timing.nominal_bitrate ? 100.0 * load_bps / timing.nominal_bitrate : 0.0,
+      static_cast<unsigned long long>(s.deliveries), static_cast<unsigned long long>(s.bits_on_bus),
+      secs, load_bps, timing.nominal_bitrate ? 100.0 * load_bps / timing.nominal_bitrate : 0.0,
       timing.nominal_bitrate, static_cast<unsigned long long>(s.rejected),
       static_cast<unsigned long long>(s.queue_overflow),
       static_cast<unsigned long long>(s.receiver_overflow),
@@ -62,22 +61,23 @@ std::string format_stats(const BusStats& s, const TimingConfig& timing) {
       static_cast<unsigned long long>(s.injected[3]));
   if (s.waves > 0 && n > 0 && static_cast<std::size_t>(n) < sizeof(buf)) {
     // Virtual time: elapsed_s above is simulated time; the cycles are the SYNC producer's.
-    std::snprintf(buf + n, sizeof(buf) - static_cast<std::size_t>(n),
-                  " virtual_time cycles=%llu max_cycle_bits=%llu max_cycle_busy_us=%.1f "
-                  "cycle_overruns=%llu waves=%llu settle_timeouts=%llu wall_s=%.3f",
-                  static_cast<unsigned long long>(s.cycles),
-                  static_cast<unsigned long long>(s.max_cycle_bits),
-                  static_cast<double>(s.max_cycle_busy_ns) * 1e-3,
-                  static_cast<unsigned long long>(s.cycle_overruns),
-                  static_cast<unsigned long long>(s.waves),
-                  static_cast<unsigned long long>(s.settle_timeouts),
-                  static_cast<double>(s.wall_ns) * 1e-9);
+    std::snprintf(
+        buf + n, sizeof(buf) - static_cast<std::size_t>(n),
+        " virtual_time cycles=%llu max_cycle_bits=%llu max_cycle_busy_us=%.1f "
+        "cycle_overruns=%llu waves=%llu settle_timeouts=%llu wall_s=%.3f",
+        static_cast<unsigned long long>(s.cycles),
+        static_cast<unsigned long long>(s.max_cycle_bits),
+        static_cast<double>(s.max_cycle_busy_ns) * 1e-3,
+        static_cast<unsigned long long>(s.cycle_overruns), static_cast<unsigned long long>(s.waves),
+        static_cast<unsigned long long>(s.settle_timeouts), static_cast<double>(s.wall_ns) * 1e-9);
   }
   return buf;
 }
 
 LoopbackBroker::Impl::Impl(const BrokerConfig& c)
-    : config(c), model(c.model), vbus(c.model, c.virtual_time),
+    : config(c),
+      model(c.model),
+      vbus(c.model, c.virtual_time),
       start_ns(detail::monotonic_now_ns()) {}
 
 LoopbackBroker::Impl::~Impl() {
@@ -164,8 +164,8 @@ std::unique_ptr<LoopbackBroker> LoopbackBroker::create(const BrokerConfig& confi
   epoll_event ev{};
   ev.events = EPOLLIN;
   ev.data.u64 = Impl::kListenEvent;
-  bool ok = impl->epoll_fd >= 0 &&
-            ::epoll_ctl(impl->epoll_fd, EPOLL_CTL_ADD, impl->listen_fd, &ev) == 0;
+  bool ok =
+      impl->epoll_fd >= 0 && ::epoll_ctl(impl->epoll_fd, EPOLL_CTL_ADD, impl->listen_fd, &ev) == 0;
   ev.data.u64 = Impl::kWakeEvent;
   ok = ok && ::epoll_ctl(impl->epoll_fd, EPOLL_CTL_ADD, impl->wake[0], &ev) == 0;
   if (!ok) {
@@ -196,8 +196,8 @@ int LoopbackBroker::run() {
   std::array<bool, Impl::kMaxClients> readable{};
   while (!m.stopping.load()) {
     TimeNs now = detail::monotonic_now_ns();
-    std::int64_t wait_ns = m.virtual_time() ? m.virtual_time_wait_ns(now)
-                                            : m.wall_clock_wait_ns(now);
+    std::int64_t wait_ns =
+        m.virtual_time() ? m.virtual_time_wait_ns(now) : m.wall_clock_wait_ns(now);
     if (m.config.idle_exit_ms >= 0 && m.had_node && m.nodes == 0) {
       const std::int64_t left = static_cast<std::int64_t>(m.config.idle_exit_ms) * 1000000 -
                                 elapsed_ns(now, m.last_left_ns);

@@ -48,7 +48,8 @@ void LoopbackBroker::Impl::accept_nodes() {
     outboxes[static_cast<std::size_t>(slot - clients.data())].count = 0;
     ++nodes;
     had_node = true;
-    if (config.verbose) std::fprintf(stderr, "dservo-canbus %s: node joined\n", config.name.c_str());
+    if (config.verbose)
+      std::fprintf(stderr, "dservo-canbus %s: node joined\n", config.name.c_str());
   }
 }
 
@@ -74,10 +75,9 @@ bool LoopbackBroker::Impl::handle_control(Client& c, const std::uint8_t* buf, st
     if (!c.monitor) vbus.node_joined(c.tag);
     std::uint8_t ack[wire::kHelloAckSize];
     wire::put_header(ack, sizeof(ack), wire::kHelloAck);
-    const std::uint32_t v[4] = {config.model.timing.enabled ? 1u : 0u,
-                                config.model.timing.nominal_bitrate,
-                                config.model.timing.data_bitrate,
-                                virtual_time() ? wire::kAckVirtualTime : 0u};
+    const std::uint32_t v[4] = {
+        config.model.timing.enabled ? 1u : 0u, config.model.timing.nominal_bitrate,
+        config.model.timing.data_bitrate, virtual_time() ? wire::kAckVirtualTime : 0u};
     std::memcpy(ack + wire::kHeaderSize, v, sizeof(v));
     (void)::send(c.fd, ack, sizeof(ack), MSG_DONTWAIT | MSG_NOSIGNAL);
     return true;

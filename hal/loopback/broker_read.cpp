@@ -46,8 +46,7 @@ void LoopbackBroker::Impl::read_nodes(const bool* readable) {
         msgs[i].msg_hdr.msg_controllen = kControlSize;
       }
     }
-    const int n = ::recvmmsg(c.fd, msgs.data(), static_cast<unsigned>(want), MSG_DONTWAIT,
-                             nullptr);
+    const int n = ::recvmmsg(c.fd, msgs.data(), static_cast<unsigned>(want), MSG_DONTWAIT, nullptr);
     if (n <= 0) {
       if (n == 0 || (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)) drop_client(c);
       continue;
@@ -118,8 +117,7 @@ std::size_t LoopbackBroker::Impl::order_by_kernel_time() {
             [this](std::size_t x, std::size_t y) {
               const Record& a = records[x];
               const Record& b = records[y];
-              return a.kernel_ns != b.kernel_ns ? a.kernel_ns < b.kernel_ns
-                                                : a.arrival < b.arrival;
+              return a.kernel_ns != b.kernel_ns ? a.kernel_ns < b.kernel_ns : a.arrival < b.arrival;
             });
   std::size_t now = 0, kept = 0;
   for (std::size_t i = 0; i < batch_count; ++i) {

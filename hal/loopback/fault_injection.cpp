@@ -83,8 +83,8 @@ bool parse_fault_rule(const std::string& text, FaultRule& out, std::string& erro
   return true;
 }
 
-FaultInjector::FaultInjector(const std::array<FaultRule, kMaxFaultRules>& rules,
-                             std::size_t count, std::uint64_t seed) noexcept
+FaultInjector::FaultInjector(const std::array<FaultRule, kMaxFaultRules>& rules, std::size_t count,
+                             std::uint64_t seed) noexcept
     : rules_(rules), count_(count > kMaxFaultRules ? kMaxFaultRules : count), rng_(seed) {}
 
 std::uint64_t FaultInjector::next_random() noexcept {

@@ -141,7 +141,8 @@ class LoopbackNode final : public CanBus {
         if (st != Status::ok) return st;
       }
       if (tx_count_ == 0) tx_first_ns_ = now;
-      tx_size_[tx_count_] = static_cast<std::uint16_t>(wire::encode_frame(f, tx_[tx_count_].data()));
+      tx_size_[tx_count_] =
+          static_cast<std::uint16_t>(wire::encode_frame(f, tx_[tx_count_].data()));
       ++tx_count_;
       sent_since_wait_ = true;
       return Status::ok;
@@ -263,7 +264,8 @@ class LoopbackNode final : public CanBus {
   // Held frames and a wait record, in one sendmmsg.
   Status report_wait() noexcept {
     const std::uint64_t consumed = consumed_;
-    tx_size_[tx_count_] = static_cast<std::uint16_t>(wire::encode_wait(consumed, tx_[tx_count_].data()));
+    tx_size_[tx_count_] =
+        static_cast<std::uint16_t>(wire::encode_wait(consumed, tx_[tx_count_].data()));
     ++tx_count_;
     const Status s = flush_tx(detail::Deadline(kFlushTimeout));
     if (s == Status::ok) {

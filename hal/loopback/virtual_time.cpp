@@ -169,8 +169,8 @@ TimeNs VirtualTimeBus::begin_wave() noexcept {
   for (const Held& h : held_) {
     if (!is_sync(h.frame)) continue;
     if (syncs_ == 0) origin_ns_ = start;
-    const TimeNs nominal = add_ns(
-        origin_ns_, static_cast<std::int64_t>(syncs_) * config_.sync_period_ns);
+    const TimeNs nominal =
+        add_ns(origin_ns_, static_cast<std::int64_t>(syncs_) * config_.sync_period_ns);
     if (elapsed_ns(nominal, start) > 0) start = nominal;
     close_cycle(start, nominal);
     break;

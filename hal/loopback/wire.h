@@ -30,9 +30,9 @@ enum Type : std::uint8_t {
   kWait = 7      // virtual time: the node has read everything and blocks
 };
 
-inline constexpr std::uint32_t kHelloOwn = 0x1;      // deliver my own frames back to me
-inline constexpr std::uint32_t kHelloFd = 0x2;       // I take CAN FD frames
-inline constexpr std::uint32_t kHelloMonitor = 0x4;  // statistics only, no frames
+inline constexpr std::uint32_t kHelloOwn = 0x1;        // deliver my own frames back to me
+inline constexpr std::uint32_t kHelloFd = 0x2;         // I take CAN FD frames
+inline constexpr std::uint32_t kHelloMonitor = 0x4;    // statistics only, no frames
 inline constexpr std::uint32_t kAckVirtualTime = 0x1;  // the bus runs on virtual time: report
                                                        // waits, and sends may be held until then
 inline constexpr std::size_t kHelloAckSize = 4 + 16;
@@ -44,12 +44,12 @@ inline constexpr std::size_t kMaxFrameRecord = kHeaderSize + kFrameFixedSize + k
 inline constexpr std::size_t kStatsFields = 18 + kFaultKinds;
 inline constexpr std::size_t kStatsRecord = kHeaderSize + 8 * kStatsFields;
 inline constexpr std::size_t kFilterEntrySize = 12;
-inline constexpr std::size_t kMaxFiltersRecord = kHeaderSize + 4 + kCanMaxFilters * kFilterEntrySize;
+inline constexpr std::size_t kMaxFiltersRecord =
+    kHeaderSize + 4 + kCanMaxFilters * kFilterEntrySize;
 inline constexpr std::size_t kMaxRecord =
     (kStatsRecord > kMaxFrameRecord ? kStatsRecord : kMaxFrameRecord) > kMaxFiltersRecord
         ? (kStatsRecord > kMaxFrameRecord ? kStatsRecord : kMaxFrameRecord)
         : kMaxFiltersRecord;
-
 
 inline void put_header(std::uint8_t* buf, std::size_t length, std::uint8_t type) {
   const auto len16 = static_cast<std::uint16_t>(length);
@@ -97,24 +97,15 @@ inline bool decode_frame(const std::uint8_t* buf, std::size_t n, CanFrame& f) {
 }
 
 inline std::size_t encode_stats(const BusStats& s, std::uint8_t* buf) {
-  std::uint64_t v[kStatsFields] = {s.frames_in,
-                                   s.frames_on_bus,
-                                   s.bits_on_bus,
-                                   s.busy_ns,
-                                   s.queue_overflow,
-                                   s.rejected,
-                                   s.deliveries,
-                                   s.receiver_overflow,
-                                   s.elapsed_ns,
-                                   s.nodes,
-                                   s.cycles,
-                                   s.cycle_overruns,
-                                   s.max_cycle_bits,
-                                   s.max_cycle_busy_ns,
-                                   s.waves,
-                                   s.settle_timeouts,
-                                   s.wall_ns,
-                                   0};
+  std::uint64_t v[kStatsFields] = {s.frames_in,      s.frames_on_bus,
+                                   s.bits_on_bus,    s.busy_ns,
+                                   s.queue_overflow, s.rejected,
+                                   s.deliveries,     s.receiver_overflow,
+                                   s.elapsed_ns,     s.nodes,
+                                   s.cycles,         s.cycle_overruns,
+                                   s.max_cycle_bits, s.max_cycle_busy_ns,
+                                   s.waves,          s.settle_timeouts,
+                                   s.wall_ns,        0};
   for (std::size_t k = 0; k < kFaultKinds; ++k) v[18 + k] = s.injected[k];
   put_header(buf, kStatsRecord, kStatsReply);
   std::memcpy(buf + kHeaderSize, v, sizeof(v));

@@ -22,7 +22,9 @@ CanFrame frame(std::uint32_t id, std::uint8_t len = 8) {
   for (std::uint8_t i = 0; i < len; ++i) f.data[i] = static_cast<std::uint8_t>(0x11 * i + id);
   return f;
 }
-CanFrame sync() { return frame(0x080, 0); }
+CanFrame sync() {
+  return frame(0x080, 0);
+}
 
 BusModelConfig timed(std::uint32_t bitrate = 1'000'000) {
   BusModelConfig c;
@@ -259,7 +261,7 @@ TEST(VirtualTimeBus, TheReadingOrderOfTheNodesChangesNothingNotEvenTheFaults) {
 // drive on id 0): the wire does not decide between them, the payload does, so the order does
 // not depend on which node the broker read first.
 TEST(VirtualTimeBus, FramesOfOneIdentifierFromSeveralNodesGoInPayloadOrder) {
-  auto run = [](const int (&order)[3]) {
+  auto run = [](const int(&order)[3]) {
     Rig r;
     for (int j : order) {
       CanFrame nmt = frame(0x000, 2);
