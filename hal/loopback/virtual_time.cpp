@@ -192,15 +192,14 @@ void VirtualTimeBus::submit_in_bus_order(TimeNs start) noexcept {
   for (std::size_t i = 0; i < held_.size(); ++i) {
     std::size_t k = 0;
     while (k < node_count && tag_of[k] != held_[i].tag) ++k;
-    if (k == node_count) {
-      if (node_count == kMaxNodes) {
-        k = 0;  // more senders than slots (not reached: the broker caps its nodes)
-      } else {
-        tag_of[node_count] = held_[i].tag;
-        heads_.push_back(i);
-        ++node_count;
-      }
+    if (k == node_count && node_count < kMaxNodes) {
+      tag_of[node_count] = held_[i].tag;
+      heads_.push_back(i);
+      ++node_count;
     } else {
+      // More senders in one wave than slots (nodes that left with frames still collected,
+      // and new ones): the extra ones queue behind the last slot's frames, none is lost.
+      if (k == node_count) k = kMaxNodes - 1;
       held_[tail_of[k]].next_same_node = i;
     }
     tail_of[k] = i;
