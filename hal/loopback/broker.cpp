@@ -224,7 +224,7 @@ int LoopbackBroker::run() {
       } else if (id == Impl::kListenEvent) {
         accept = true;
       } else if (id < readable.size()) {
-        readable[id] = true;
+        readable[static_cast<std::size_t>(id)] = true;
       }
     }
     if (accept) m.accept_nodes();
