@@ -9,7 +9,8 @@ option(DSERVO_CONTROL_ONLY "Build only the freestanding control core (microcontr
 option(DSERVO_BENCH "Build the benchmarks (needs Google Benchmark)" ON)
 option(DSERVO_VM_TESTS "Register the tests that boot a qemu guest with real vcan" ON)
 # A board build (DSERVO_HOST=OFF) may still build the unit tests of the parts that run on the
-# board (control, trajectory, protocol, joint, hal) and run them under CMAKE_CROSSCOMPILING_EMULATOR.
+# board (control, trajectory, protocol, buslink, joint, hal) and run them under
+# CMAKE_CROSSCOMPILING_EMULATOR.
 option(DSERVO_BOARD_TESTS "Board build: the board's unit tests (GoogleTest built from source)" OFF)
 # The Cortex-M4F build (DSERVO_CONTROL_ONLY) may add the bare-metal conformance program of
 # tests/m4 (the host build runs it under qemu-system-arm).
@@ -54,7 +55,7 @@ if(DSERVO_HOST)
   add_subdirectory(tests)
 elseif(DSERVO_BOARD_TESTS)
   # Only the test folders that need neither host_sim nor the host tools.
-  set(DSERVO_TEST_DIRS "control;trajectory;protocol;hal;joint")
+  set(DSERVO_TEST_DIRS "control;trajectory;protocol;buslink;hal;joint")
   add_subdirectory(tests)
 elseif(DSERVO_CONTROL_ONLY AND DSERVO_M4_TESTS)
   add_subdirectory(tests/m4)

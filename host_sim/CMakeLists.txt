@@ -29,12 +29,12 @@ set(DSERVO_SIM_MODELS_DIR ${CMAKE_CURRENT_SOURCE_DIR}/models CACHE INTERNAL "")
 # The emulated CiA 402 drive amplifiers (one DriveNode per joint): pure protocol logic, no I/O.
 add_library(dservo_sim_drive STATIC drive/src/drive_node.cpp)
 target_include_directories(dservo_sim_drive PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/drive/include)
-target_link_libraries(dservo_sim_drive PUBLIC dservo_protocol PRIVATE dservo_warnings)
+target_link_libraries(dservo_sim_drive PUBLIC dservo_protocol dservo_buslink PRIVATE dservo_warnings)
 
 # The bus process (`dservo-sim run`): plant + drives + hal bus, lockstep or real time.
 add_library(dservo_sim_bus STATIC drive/src/bus_run.cpp drive/src/run_outputs.cpp)
 target_include_directories(dservo_sim_bus PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/drive/include)
-target_link_libraries(dservo_sim_bus PUBLIC dservo_sim dservo_sim_drive dservo_hal
+target_link_libraries(dservo_sim_bus PUBLIC dservo_sim dservo_sim_drive dservo_buslink_hal dservo_hal
                       PRIVATE fmt::fmt nlohmann_json::nlohmann_json dservo_warnings)
 
 add_library(dservo_sim_cli STATIC app/cmd_dynamics.cpp app/cmd_drives.cpp app/cmd_run.cpp

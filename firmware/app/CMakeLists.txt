@@ -6,5 +6,6 @@ target_include_directories(dservo_fw_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/s
 target_link_libraries(dservo_fw_config PUBLIC dservo_joint PRIVATE yaml-cpp dservo_warnings)
 
 add_executable(dservo-fw src/main.cpp src/alloc_count.cpp)
-target_link_libraries(dservo-fw PRIVATE dservo_fw_config dservo_joint dservo_hal dservo_warnings)
+target_link_libraries(dservo-fw PRIVATE dservo_fw_config dservo_joint dservo_buslink_hal dservo_hal
+                      dservo_warnings)
 install(TARGETS dservo-fw RUNTIME DESTINATION bin)

@@ -9,7 +9,8 @@ target_compile_definitions(dservo_drive_tests PRIVATE
 
 # A stand-in joint controller (master side of the protocol) and the process tests.
 add_executable(standin_controller standin_controller.cpp)
-target_link_libraries(standin_controller PRIVATE dservo_protocol dservo_hal dservo_warnings)
+target_link_libraries(standin_controller PRIVATE dservo_protocol dservo_buslink_hal dservo_hal
+                      dservo_warnings)
 
 dservo_add_test(dservo_drive_integration_tests integration
   SOURCES run_process_test.cpp

@@ -17,6 +17,10 @@
 #include <cstring>
 #include <string>
 
+#include "dservo/buslink/filters.hpp"
+#include "dservo/buslink/frame_bridge.hpp"
+#include "dservo/buslink/lockstep.hpp"
+#include "dservo/buslink/sync_clock.hpp"
 #include "dservo/hal/bus_factory.h"
 #include "dservo/protocol/protocol.hpp"
 
@@ -24,6 +28,7 @@ namespace dp = dservo::protocol;
 namespace c4 = dservo::protocol::cia402;
 namespace nmt = dservo::protocol::nmt;
 namespace hal = dservo::hal;
+namespace buslink = dservo::buslink;
 
 namespace {
 
@@ -71,14 +76,6 @@ bool parse(int argc, char** argv, Args& a) {
   return !a.bus.empty() && a.joint >= 1 && a.joint <= 6;
 }
 
-hal::CanFrame to_hal(const dp::Frame& f) {
-  hal::CanFrame h;
-  h.id = f.id;
-  h.len = f.len;
-  for (std::size_t i = 0; i < f.len; ++i) h.data[i] = f.data[i];
-  return h;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -93,7 +90,17 @@ int main(int argc, char** argv) {
   const auto joint = static_cast<std::uint8_t>(a.joint);
   const std::uint8_t drive = dp::drive_node_id(joint);
   const std::uint8_t self = dp::controller_node_id(joint);
-  auto send = [&](const dp::Frame& f) { bus.send(to_hal(f), hal::Timeout::from_ms(100)); };
+  // The controller's side of the bus contract (firmware/buslink): only its drive's frames, the
+  // one frame bridge, the cycle number from the SYNC, its RPDO1 last in every cycle.
+  hal::CanFilterTable filters;
+  buslink::filter_table(buslink::controller_listens_to(drive), filters);
+  bus.set_filters(filters);
+  buslink::FrameBridge bridge;
+  buslink::SyncClock sync_clock;
+  auto send = [&](const dp::Frame& f) {
+    hal::CanFrame h;
+    if (buslink::to_hal(f, h)) bus.send(h, hal::Timeout::from_ms(100));
+  };
 
   const auto limit_raw = static_cast<std::uint32_t>(std::lround(a.limit_V * 1e6 / a.lsb_uV));
   struct Write {
@@ -187,14 +194,14 @@ int main(int argc, char** argv) {
     }
     if (st != hal::Status::ok) return 1;
     dp::Frame in;
-    in.id = h.id;
-    in.len = h.len;
-    for (std::size_t i = 0; i < h.len && i < 8; ++i) in.data[i] = h.data[i];
+    if (!bridge.to_protocol(h, in)) continue;  // not a protocol frame: never acted on
 
     dp::sync::Sync s;
     if (dp::sync::decode_sync(in, s)) {
       synced = true;
-      ++cycles;
+      const buslink::SyncClock::Tick tick = sync_clock.on_sync(s);
+      if (!tick.new_cycle) continue;  // a duplicated SYNC
+      cycles = tick.cycle + 1;
       if (cycles % 100 == 1) {
         nmt::encode_heartbeat(self, nmt::NodeState::kOperational, f);
         send(f);
@@ -202,7 +209,7 @@ int main(int argc, char** argv) {
       if (!expect_feedback) act();
       continue;
     }
-    if (in.id == dp::cob_id(dp::FunctionCode::kTpdo1, drive)) {
+    if (buslink::is_cycle_feedback(in, drive)) {
       const dp::ReceiveResult rr =
           dp::receive_feedback(drive, dp::feedback_checker_config(drive), fb_rx, in, fb);
       if (rr.status == dp::CodecStatus::kOk) {

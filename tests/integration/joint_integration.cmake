@@ -1,6 +1,7 @@
 # dservo-fw against the stand-in drive on the loopback bus (label integration).
 add_executable(standin_drive ${CMAKE_CURRENT_LIST_DIR}/standin_drive.cpp)
-target_link_libraries(standin_drive PRIVATE dservo_protocol dservo_hal dservo_warnings)
+target_link_libraries(standin_drive PRIVATE dservo_protocol dservo_buslink_hal dservo_hal
+                      dservo_warnings)
 
 dservo_add_test(joint_integration_tests integration
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/joint_fw_process_test.cpp

@@ -7,9 +7,11 @@
 //                 [--k-m 0.5] [--t-m 0.0375] [--cpr 4096] [--q0-rad 0] [--k-r 100]
 //                 [--wait-ms 100] [--rpdo-timeout-cycles 200]
 //
-// Cycle: advance the motor on the voltage in force, SYNC(counter), then TPDO2 (if changed) and
-// TPDO1 last. Lockstep: the next cycle starts when this joint's RPDO1 has arrived (or after
-// --wait-ms); realtime: on its own 1 ms timer. SYNC starts only after the controller's boot-up
+// Cycle: advance the motor on the voltage in force, then the heartbeat (when due), SYNC(counter),
+// TPDO2 (if changed) and TPDO1 last, in the order of rule 1 of the bus contract
+// (firmware/buslink/include/dservo/buslink/lockstep.hpp). Lockstep: the next cycle starts when
+// this joint's cycle has ended (rule 3: its RPDO1 arrived) or after --wait-ms; realtime: on its
+// own 1 ms timer. SYNC starts only after the controller's boot-up
 // or heartbeat has been seen, so that both ends count cycles from the same SYNC. At the end
 // (N cycles, SIGINT/SIGTERM) one line: "RESULT key=value ...".
 #include <cmath>
@@ -19,6 +21,8 @@
 #include <cstring>
 #include <string>
 
+#include "dservo/buslink/frame_bridge.hpp"
+#include "dservo/buslink/lockstep.hpp"
 #include "dservo/hal/bus_factory.h"
 #include "dservo/hal/clock.h"
 #include "dservo/hal/periodic_timer.h"
@@ -32,21 +36,6 @@ namespace hal = dservo::hal;
 volatile std::sig_atomic_t g_stop = 0;
 extern "C" void on_stop(int) {
   g_stop = 1;
-}
-
-hal::CanFrame to_hal(const dp::Frame& f) {
-  hal::CanFrame h;
-  h.id = f.id;
-  h.len = f.len;
-  for (std::size_t i = 0; i < f.len; ++i) h.data[i] = f.data[i];
-  return h;
-}
-dp::Frame to_proto(const hal::CanFrame& h) {
-  dp::Frame f;
-  f.id = h.id & hal::kCanStdIdMask;
-  f.len = h.len > 8 ? 8 : h.len;
-  for (std::size_t i = 0; i < f.len; ++i) f.data[i] = h.data[i];
-  return f;
 }
 
 struct Drive {
@@ -76,7 +65,10 @@ struct Drive {
     dp::od::get(od, i, s, v);
     return v;
   }
-  void send(const dp::Frame& f) { bus->send(to_hal(f), hal::Timeout::from_ms(10)); }
+  void send(const dp::Frame& f) {
+    hal::CanFrame h;
+    if (dservo::buslink::to_hal(f, h)) bus->send(h, hal::Timeout::from_ms(10));
+  }
   void emcy(uint16_t code) {
     dp::emcy::Emergency e;
     e.error_code = code;
@@ -94,12 +86,13 @@ struct Drive {
     send(f);
   }
 
-  void receive(const dp::Frame& f) {
-    if (f.id == 0) {
+  // Returns true if `f` ends the controller's cycle (rule 3).
+  bool receive(const dp::Frame& f) {
+    if (f.id == dp::kNmtCobId) {
       dp::nmt::NmtRequest r;
-      if (!dp::nmt::decode_nmt(f, r)) return;
+      if (!dp::nmt::decode_nmt(f, r)) return false;
       if (dp::nmt::nmt_addresses(r.node_id, controller)) controller_seen = true;
-      if (!dp::nmt::nmt_addresses(r.node_id, node)) return;
+      if (!dp::nmt::nmt_addresses(r.node_id, node)) return false;
       ++nmt_seen;
       const auto before = nmt.state;
       const auto ev = dp::nmt::node_apply(nmt, r.command);
@@ -115,11 +108,11 @@ struct Drive {
         cmd_st = {};
         stale = 0;
       }
-      return;
+      return false;
     }
-    if (f.id == 0x700u + controller) {
+    if (f.id == dp::cob_id(dp::FunctionCode::kHeartbeat, controller)) {
       controller_seen = true;
-      return;
+      return false;
     }
     if (f.id == dp::cob_id(dp::FunctionCode::kSdoRx, node)) {
       dp::Frame r;
@@ -127,15 +120,17 @@ struct Drive {
         send(r);
         ++sdo_served;
       }
-      return;
+      return false;
     }
     if (f.id == dp::cob_id(dp::FunctionCode::kRpdo1, node)) {
       got_command = true;
       ++rpdo1_frames;
-      if (!dp::nmt::pdo_allowed(nmt.state)) return;
+      bool accepted = false;
       dp::Command c;
-      if (dp::receive_command(node, dp::command_checker_config(node), cmd_st, f, c).status ==
-          dp::CodecStatus::kOk) {
+      if (dp::nmt::pdo_allowed(nmt.state) &&
+          dp::receive_command(node, dp::command_checker_config(node), cmd_st, f, c).status ==
+              dp::CodecStatus::kOk) {
+        accepted = true;
         ++rpdo1_ok;
         controlword = c.controlword;
         setpoint = dp::setpoint_matches_mode(c.kind, static_cast<int8_t>(get(0x6060)))
@@ -143,10 +138,15 @@ struct Drive {
                        : 0;
         stale = 0;
       }
+      return dservo::buslink::ends_controller_cycle(
+          f, node,
+          accepted ? dservo::buslink::CommandVerdict::kAccepted
+                   : dservo::buslink::CommandVerdict::kRejected);
     }
+    return false;
   }
 
-  // One cycle: the plant on the voltage in force, then SYNC, TPDO2, TPDO1.
+  // One cycle: the plant on the voltage in force, then the cycle's frames.
   void cycle() {
     ++cycles;
     const bool op = nmt.state == dp::nmt::NodeState::kOperational;
@@ -176,28 +176,33 @@ struct Drive {
     theta += w_inf * period + (omega - w_inf) * T_m * (1 - a);
     omega = w_inf + (omega - w_inf) * a;
 
-    sync_counter = dp::sync::next_counter(sync_counter, 240);
+    // The cycle's burst in the order of rule 1: heartbeat (when due), SYNC, TPDO2, TPDO1.
+    dp::Frame burst[3];
+    std::size_t n = 0;
     dp::Frame f;
-    dp::sync::encode_sync({true, sync_counter}, f);
-    send(f);
-    if (cycles % 100 == 1) {
-      dp::nmt::encode_heartbeat(node, nmt.state, f);
-      send(f);
-    }
-    if (!op) return;
-    if (status_due || st.statusword != last_sw) {
+    if (cycles % 100 == 1 && dp::nmt::encode_heartbeat(node, nmt.state, f)) burst[n++] = f;
+    if (op && (status_due || st.statusword != last_sw)) {
       dp::encode_drive_status(node, {st.statusword, static_cast<int8_t>(get(0x6060)), 0}, st_tx, f);
-      send(f);
+      burst[n++] = f;
       last_sw = st.statusword;
       status_due = false;
     }
-    dp::Feedback fb;
-    fb.state = st.state;
-    fb.position_counts = dp::position_to_raw(theta * counts_per_rad).raw;
-    fb.velocity_raw = dp::velocity_to_raw(static_cast<float>(omega * counts_per_rad)).raw;
-    dp::encode_feedback(node, fb, fb_tx, f);
-    send(f);
-    ++tpdo1_sent;
+    if (op) {
+      dp::Feedback fb;
+      fb.state = st.state;
+      fb.position_counts = dp::position_to_raw(theta * counts_per_rad).raw;
+      fb.velocity_raw = dp::velocity_to_raw(static_cast<float>(omega * counts_per_rad)).raw;
+      dp::encode_feedback(node, fb, fb_tx, f);
+      burst[n++] = f;
+    }
+    sync_counter = dp::sync::next_counter(sync_counter, dp::sync::kMaxOverflow);
+    dp::Frame sync;
+    dp::sync::encode_sync({true, sync_counter}, sync);
+    const dservo::buslink::DriveBurst b{burst, n};
+    dp::Frame ordered[4];
+    const std::size_t m = dservo::buslink::order_cycle_start(&b, 1, &sync, ordered, 4);
+    for (std::size_t i = 0; i < m; ++i) send(ordered[i]);
+    if (op) ++tpdo1_sent;
   }
 };
 
@@ -254,9 +259,14 @@ int main(int argc, char** argv) {
   }
   d.bus = bus.bus.get();
   hal::CanFrame h;
+  dservo::buslink::FrameBridge bridge;
+  dp::Frame f;
   // Wait for the controller (boot-up or heartbeat) before the first SYNC.
   while (!g_stop && !d.controller_seen) {
-    if (d.bus->receive(h, hal::Timeout::from_ms(100)) == hal::Status::ok) d.receive(to_proto(h));
+    if (d.bus->receive(h, hal::Timeout::from_ms(100)) == hal::Status::ok &&
+        bridge.to_protocol(h, f)) {
+      d.receive(f);
+    }
   }
   d.boot();
   hal::PosixClock clock;
@@ -265,20 +275,20 @@ int main(int argc, char** argv) {
   while (!g_stop && (max_cycles < 0 || static_cast<long>(d.cycles) < max_cycles)) {
     if (mode == "realtime") {
       timer.wait();
-      while (d.bus->receive(h, hal::Timeout::no_wait()) == hal::Status::ok) d.receive(to_proto(h));
+      while (d.bus->receive(h, hal::Timeout::no_wait()) == hal::Status::ok) {
+        if (bridge.to_protocol(h, f)) d.receive(f);
+      }
       d.cycle();
     } else {
       d.cycle();
-      // Lockstep: the cycle ends with this joint's RPDO1 (bounded wait).
+      // Lockstep: the cycle ends with the end of this joint's cycle (bounded wait).
       const hal::TimeNs until = hal::add_ns(clock.now_ns(), static_cast<int64_t>(wait_ms * 1e6));
       bool got = false;
       while (!got && !g_stop) {
         const int64_t left = hal::elapsed_ns(until, clock.now_ns());
         if (left <= 0) break;
         if (d.bus->receive(h, hal::Timeout::from_ns(left)) != hal::Status::ok) continue;
-        const dp::Frame f = to_proto(h);
-        d.receive(f);
-        got = f.id == dp::cob_id(dp::FunctionCode::kRpdo1, d.node);
+        if (bridge.to_protocol(h, f)) got = d.receive(f);
       }
       if (!got) ++d.missing_commands;
     }

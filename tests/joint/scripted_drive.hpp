@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "dservo/buslink/lockstep.hpp"
 #include "dservo/protocol/protocol.hpp"
 
 namespace dservo::testing {
@@ -100,8 +101,9 @@ struct ScriptedDrive {
     }
   }
 
-  // Advance the motor one cycle on the voltage in force, then the frames of the new cycle:
-  // queued answers, heartbeat every 100 cycles, TPDO2 on change, TPDO1 last.
+  // Advance the motor one cycle on the voltage in force, then the frames of the new cycle in the
+  // order of rule 1 of the bus contract (no SYNC here: the joint does not need it): queued
+  // answers, heartbeat every 100 cycles, TPDO2 on change, TPDO1 last.
   std::vector<dp::Frame> produce() {
     std::vector<dp::Frame> out;
     out.swap(pending);
@@ -149,7 +151,11 @@ struct ScriptedDrive {
       dp::encode_feedback(node, fb, fb_tx, f);
       out.push_back(f);
     }
-    return out;
+    std::vector<dp::Frame> ordered(out.size());
+    const dservo::buslink::DriveBurst burst{out.data(), out.size()};
+    ordered.resize(
+        dservo::buslink::order_cycle_start(&burst, 1, nullptr, ordered.data(), ordered.size()));
+    return ordered;
   }
 };
 

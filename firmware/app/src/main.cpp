@@ -12,6 +12,10 @@
 #include <string>
 
 #include "config.hpp"
+#include "dservo/buslink/filters.hpp"
+#include "dservo/buslink/frame_bridge.hpp"
+#include "dservo/buslink/lockstep.hpp"
+#include "dservo/buslink/sync_clock.hpp"
 #include "dservo/hal/bus_factory.h"
 #include "dservo/hal/clock.h"
 #include "dservo/hal/periodic_timer.h"
@@ -123,21 +127,6 @@ struct Stats {
   }
 };
 
-dp::Frame to_proto(const hal::CanFrame& h) {
-  dp::Frame f;
-  f.id = h.id & hal::kCanStdIdMask;
-  f.len = h.len > 8 ? 8 : h.len;
-  for (std::size_t i = 0; i < f.len; ++i) f.data[i] = h.data[i];
-  return f;
-}
-hal::CanFrame to_hal(const dp::Frame& f) {
-  hal::CanFrame h;
-  h.id = f.id;
-  h.len = f.len;
-  for (std::size_t i = 0; i < f.len; ++i) h.data[i] = f.data[i];
-  return h;
-}
-
 // One joint's application over the scalar set of its control law (config key `scalar`).
 template <class S>
 class App {
@@ -229,11 +218,14 @@ class App {
  private:
   static constexpr std::size_t kBatch = 64;
 
-  void send_outputs() {
-    for (std::size_t i = 0; i < out_.count; ++i) {
-      const hal::Status s = bus_.send(to_hal(out_.frames[i]), hal::Timeout::from_ms(10));
-      if (s != hal::Status::ok) ++send_failures_;
+  void send(const dp::Frame& f) {
+    hal::CanFrame h;
+    if (!buslink::to_hal(f, h) || bus_.send(h, hal::Timeout::from_ms(10)) != hal::Status::ok) {
+      ++send_failures_;
     }
+  }
+  void send_outputs() {
+    for (std::size_t i = 0; i < out_.count; ++i) send(out_.frames[i]);
   }
   void do_step(uint32_t cycle, uint32_t misses) {
     joint::StepInputs in;
@@ -253,17 +245,15 @@ class App {
     return opt_.max_cycles >= 0 && stats_.cycles >= static_cast<uint64_t>(opt_.max_cycles);
   }
 
-  // Lockstep: cycle k begins with the k-th SYNC period since the first SYNC. Frames that came
-  // before the SYNC belong to this cycle; after the SYNC, if feedback is due, the wait for the
-  // drive's TPDO1 is bounded; then one step, and the frames go out with RPDO1 last.
+  // Lockstep (rule 2 of firmware/buslink/include/dservo/buslink/lockstep.hpp): cycle k begins
+  // with the k-th SYNC period since the first SYNC. Frames that came before the SYNC belong to
+  // this cycle; after the SYNC, if feedback is due, the wait for the drive's TPDO1 is bounded;
+  // then one step, and the frames go out with RPDO1 last.
   void lockstep() {
-    const uint32_t tpdo1 = dp::cob_id(dp::FunctionCode::kTpdo1, cfg_.joint.drive_node_id);
-    bool first = true;
-    uint8_t last_counter = 0;
-    uint32_t cycle = 0;
+    const uint8_t drive = cfg_.joint.drive_node_id;
+    buslink::SyncClock sync(static_cast<uint32_t>(cfg_.sync_overflow));
     hal::PosixClock clock;
     hal::TimeNs last_hb = clock.now_ns();
-    const auto overflow = static_cast<uint32_t>(cfg_.sync_overflow);
     while (!g_stop.load() && !cycles_done()) {
       hal::CanFrame h;
       const hal::Status s = bus_.receive(h, hal::Timeout::from_ms(100));
@@ -272,34 +262,25 @@ class App {
         ++stats_.sync_timeouts;
         // Before the first SYNC the loop has no time base: announce this node (heartbeat,
         // wall clock) so that a SYNC producer started later learns of it and begins.
-        if (first && hal::elapsed_ns(clock.now_ns(), last_hb) >= 100'000'000) {
+        if (!sync.started() && hal::elapsed_ns(clock.now_ns(), last_hb) >= 100'000'000) {
           last_hb = clock.now_ns();
           dp::Frame f;
           if (dp::nmt::encode_heartbeat(cfg_.joint.controller_node_id, joint_.nmt_state(), f)) {
-            bus_.send(to_hal(f), hal::Timeout::from_ms(10));
+            send(f);
           }
         }
         continue;
       }
-      const dp::Frame f = to_proto(h);
+      dp::Frame f;
+      if (!bridge_.to_protocol(h, f)) continue;  // counted, never acted on
       dp::sync::Sync sy;
       if (!dp::sync::decode_sync(f, sy)) {
         if (n_ < kBatch) batch_[n_++] = f;
         continue;
       }
       ++stats_.sync_seen;
-      if (first) {
-        first = false;
-        cycle = 0;
-      } else {
-        uint32_t delta = 1;
-        if (sy.has_counter && last_counter != 0) {
-          delta = (sy.counter + overflow - last_counter) % overflow;
-          if (delta == 0) continue;  // a duplicated SYNC: not a new period
-        }
-        cycle += delta;
-      }
-      last_counter = sy.has_counter ? sy.counter : 0;
+      const buslink::SyncClock::Tick tick = sync.on_sync(sy);
+      if (!tick.new_cycle) continue;  // a duplicated SYNC: not a new period
       if (joint_.expects_feedback()) {
         const hal::TimeNs until =
             hal::add_ns(clock.now_ns(), static_cast<int64_t>(cfg_.lockstep_feedback_wait_ms * 1e6));
@@ -309,13 +290,14 @@ class App {
           if (left <= 0) break;
           hal::CanFrame g;
           if (bus_.receive(g, hal::Timeout::from_ns(left)) != hal::Status::ok) continue;
-          const dp::Frame pf = to_proto(g);
+          dp::Frame pf;
+          if (!bridge_.to_protocol(g, pf)) continue;
           if (n_ < kBatch) batch_[n_++] = pf;
-          got = pf.id == tpdo1;
+          got = buslink::is_cycle_feedback(pf, drive);
         }
         if (!got) ++stats_.feedback_waits_expired;
       }
-      do_step(cycle, 0);
+      do_step(tick.cycle, 0);
     }
   }
 
@@ -334,7 +316,8 @@ class App {
       first = false;
       hal::CanFrame h;
       while (n_ < kBatch && bus_.receive(h, hal::Timeout::no_wait()) == hal::Status::ok) {
-        batch_[n_++] = to_proto(h);
+        dp::Frame f;
+        if (bridge_.to_protocol(h, f)) batch_[n_++] = f;
       }
       do_step(cycle, static_cast<uint32_t>(t.missed));
     }
@@ -344,6 +327,7 @@ class App {
   const Options& opt_;
   const app::AppConfig& cfg_;
   hal::CanBus& bus_;
+  buslink::FrameBridge bridge_;
   J joint_;
   joint::StepOutputs out_;
   hal::LatencyStats wake_{};
@@ -443,10 +427,7 @@ int main(int argc, char** argv) {
   }
   // Only this joint's frames: NMT, SYNC, and the drive's EMCY, TPDO1, TPDO2, SDO and heartbeat.
   hal::CanFilterTable filters;
-  const uint8_t d = cfg.joint.drive_node_id;
-  for (uint32_t id : {0x000u, 0x080u, 0x080u + d, 0x180u + d, 0x280u + d, 0x580u + d, 0x700u + d}) {
-    filters.add(hal::CanFilter{id, hal::kCanStdIdMask, 0});
-  }
+  buslink::filter_table(buslink::controller_listens_to(cfg.joint.drive_node_id), filters);
   bus.bus->set_filters(filters);
 
   struct sigaction sa {};

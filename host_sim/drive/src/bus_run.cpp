@@ -10,6 +10,8 @@
 #include <cstring>
 #include <memory>
 
+#include "dservo/buslink/frame_bridge.hpp"
+#include "dservo/buslink/lockstep.hpp"
 #include "dservo/hal/bus_factory.h"
 #include "dservo/hal/clock.h"
 #include "dservo/hal/periodic_timer.h"
@@ -41,28 +43,6 @@ constexpr std::int64_t kStartHeartbeat_ns = 100'000'000;
 constexpr std::int64_t kLinger_ns = 100'000'000;
 // Longest single blocking receive, so that a signal is noticed promptly.
 constexpr std::int64_t kMaxReceiveWait_ns = 20'000'000;
-
-hal::CanFrame to_hal(const dp::Frame& f) {
-  hal::CanFrame h;
-  h.id = f.id;
-  h.len = f.len;
-  for (std::size_t i = 0; i < f.len && i < f.data.size(); ++i) h.data[i] = f.data[i];
-  return h;
-}
-
-// Only classic base-format data frames belong to the protocol; anything else is ignored.
-bool to_protocol(const hal::CanFrame& h, dp::Frame& f) {
-  if ((h.flags & (hal::kCanFlagIde | hal::kCanFlagRtr | hal::kCanFlagFdf | hal::kCanFlagErr)) !=
-          0 ||
-      h.len > 8) {
-    return false;
-  }
-  f.id = h.id;
-  f.len = h.len;
-  f.data = {};
-  for (std::size_t i = 0; i < h.len; ++i) f.data[i] = h.data[i];
-  return true;
-}
 
 struct FileCloser {
   void operator()(std::FILE* f) const {
@@ -254,8 +234,8 @@ class BusRun {
   }
 
   void send(const dp::Frame& f) {
-    const hal::CanFrame h = to_hal(f);
-    if (bus_->send(h, hal::Timeout::from_ms(100)) != hal::Status::ok) {
+    hal::CanFrame h;
+    if (!buslink::to_hal(f, h) || bus_->send(h, hal::Timeout::from_ms(100)) != hal::Status::ok) {
       ++summary_.send_failures;
       return;
     }
@@ -335,7 +315,7 @@ class BusRun {
     if (own) return true;  // counted when sent
     count_frame(h.len);
     dp::Frame f;
-    if (!to_protocol(h, f)) return true;
+    if (!bridge_.to_protocol(h, f)) return true;  // counted, never acted on
     const int k = route(f);
     if (k == -2) {
       for (std::size_t i = 0; i < drives_.size(); ++i) deliver_or_defer(i, f);
@@ -417,38 +397,25 @@ class BusRun {
   }
 
   void begin_cycle() {
-    // Every drive's frames of this cycle are made at once (sensors at t_k). What is not a PDO
-    // (heartbeat when due, EMCY) goes out BEFORE the SYNC, the PDOs (TPDO2 where changed,
-    // TPDO1 last) after it. A controller that waits for no PDO (its drive not yet operational)
-    // steps as soon as it has the SYNC: everything its drive said in this cycle must already
-    // be in front of it, or what it sees would depend on process scheduling.
+    // Every drive's frames of this cycle are made at once (sensors at t_k) and go out in the
+    // order of rule 1 of firmware/buslink/include/dservo/buslink/lockstep.hpp.
     const Measurement& m = plant_.measure();
+    std::array<buslink::DriveBurst, dp::kMaxJoints> bursts{};
     for (std::size_t k = 0; k < drives_.size(); ++k) {
       const auto i = static_cast<Eigen::Index>(cfg_.joints[k] - 1);
       DriveSensors sensors{m.encoder_counts[i], m.motor_velocity_rad_s[i], m.current_A[i]};
       drives_[k].on_sync(cycle32(), sensors);
       rpdo_seen_[k] = false;
-    }
-    const auto is_pdo = [](const dp::Frame& f) {
-      dp::CobIdParts p;
-      return dp::split_cob_id(f.id, p) &&
-             (p.function == dp::FunctionCode::kTpdo1 || p.function == dp::FunctionCode::kTpdo2);
-    };
-    for (DriveNode& d : drives_) {
-      for (std::size_t j = 0; j < d.output_count(); ++j) {
-        if (!is_pdo(d.outputs()[j])) send(d.outputs()[j]);
-      }
+      bursts[k] = {drives_[k].outputs(), drives_[k].output_count()};
     }
     sync_counter_ = dp::sync::next_counter(sync_counter_, dp::sync::kMaxOverflow);
     dp::Frame s;
     dp::sync::encode_sync(dp::sync::Sync{true, sync_counter_}, s);
-    send(s);
-    for (DriveNode& d : drives_) {
-      for (std::size_t j = 0; j < d.output_count(); ++j) {
-        if (is_pdo(d.outputs()[j])) send(d.outputs()[j]);
-      }
-      d.clear_outputs();
-    }
+    std::array<dp::Frame, dp::kMaxJoints * DriveNode::kMaxOutputs + 1> ordered;
+    const std::size_t n = buslink::order_cycle_start(bursts.data(), drives_.size(), &s,
+                                                     ordered.data(), ordered.size());
+    for (std::size_t i = 0; i < n; ++i) send(ordered[i]);
+    for (DriveNode& d : drives_) d.clear_outputs();
   }
 
   void end_cycle() {
@@ -553,6 +520,7 @@ class BusRun {
   std::vector<std::size_t> defer_count_;
   std::uint64_t defer_overflow_ = 0;
   std::unique_ptr<hal::CanBus> bus_;
+  buslink::FrameBridge bridge_;
   hal::PosixClock clock_;
   hal::TimeNs log_origin_ns_ = 0;
   File telemetry_, candump_;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 
+#include "dservo/buslink/lockstep.hpp"
 #include "dservo/protocol/sdo.hpp"
 
 namespace dservo::sim {
@@ -254,32 +255,33 @@ void DriveNode::count_e2e_reject(dp::E2EStatus s) {
   }
 }
 
-void DriveNode::handle_rpdo1(const dp::Frame& f) {
+bool DriveNode::handle_rpdo1(const dp::Frame& f) {
   if (!nmt::pdo_allowed(nmt_.state)) {
     bump(counters_.rejected.not_operational);
-    return;
+    return false;
   }
   dp::Command c;
   const dp::ReceiveResult r =
       dp::receive_command(node_id_, dp::command_checker_config(node_id_), rpdo_rx_, f, c);
   if (r.status == dp::CodecStatus::kE2E) {
     count_e2e_reject(r.e2e);
-    return;
+    return false;
   }
   if (r.status != dp::CodecStatus::kOk) {
     bump(counters_.rejected.invalid_field);
-    return;
+    return false;
   }
   const auto mode = static_cast<std::int8_t>(od_value(od::index::kModesOfOperation, 0));
   if (!dp::setpoint_matches_mode(c.kind, mode)) {
     // The whole frame is refused: a controller sending the wrong kind is misconfigured, and
     // its controlword must not enable a drive it does not understand.
     bump(counters_.rejected.mode_mismatch);
-    return;
+    return false;
   }
   command_ = c;
   fresh_command_ = true;
   bump(counters_.commands_accepted);
+  return true;
 }
 
 bool DriveNode::on_frame(const dp::Frame& f, std::uint32_t cycle) {
@@ -289,8 +291,10 @@ bool DriveNode::on_frame(const dp::Frame& f, std::uint32_t cycle) {
     return false;
   }
   if (f.id == dp::cob_id(dp::FunctionCode::kRpdo1, node_id_)) {
-    handle_rpdo1(f);
-    return true;
+    const bool accepted = handle_rpdo1(f);
+    return buslink::ends_controller_cycle(
+        f, node_id_,
+        accepted ? buslink::CommandVerdict::kAccepted : buslink::CommandVerdict::kRejected);
   }
   if (f.id == dp::cob_id(dp::FunctionCode::kSdoRx, node_id_)) {
     if (!nmt::sdo_allowed(nmt_.state)) return false;

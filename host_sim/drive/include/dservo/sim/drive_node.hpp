@@ -121,8 +121,8 @@ class DriveNode {
   void on_sync(std::uint32_t cycle, const DriveSensors& sensors);
 
   /// A frame from the bus during cycle `cycle` (every frame may be passed; frames not for this
-  /// node are ignored without counting). Returns true if the frame was this cycle's RPDO1 (the
-  /// lockstep barrier counts it whether or not it was accepted).
+  /// node are ignored without counting). Returns true if the frame ends its controller's cycle
+  /// (buslink::ends_controller_cycle: today any RPDO1 of this drive, accepted or not).
   bool on_frame(const protocol::Frame& frame, std::uint32_t cycle);
 
   /// End of cycle `cycle`: state machine step with this cycle's controlword, stale handling,
@@ -158,7 +158,7 @@ class DriveNode {
   void reset_communication();
   void reset_application();
   void handle_nmt(const protocol::Frame& f);
-  void handle_rpdo1(const protocol::Frame& f);
+  bool handle_rpdo1(const protocol::Frame& f);  // true: accepted
   void count_e2e_reject(protocol::E2EStatus s);
   void publish_status(bool force);
   double setpoint_to_voltage_V(const protocol::Command& c) const;
