@@ -10,8 +10,9 @@ timing. `record` runs, with the programs of one build folder:
   - `dservo run` of every scenario under host_sim/scenarios (or those named), in lockstep on
     the loopback bus: telemetry.csv, plant.csv, candump.log, fw<j>.csv, fw<j>-summary.json,
     sim-summary.json and the planned feedforward tables plan/*;
-  - dservo-fw against the stand-in drive (firmware/app/examples/joint1.yaml, 1500 cycles): the
-    firmware's telemetry and summary and the drive's RESULT line;
+  - dservo-fw against the stand-in drive (firmware/app/examples/joint1.yaml, 1500 cycles, the
+    control law in double, float and fixed point): the firmware's telemetry and summary and the
+    drive's RESULT line;
   - dservo-sim run against the stand-in controller (the two-link arm's joint 1, 3 s):
     telemetry, summary, candump log and the controller's RESULT line.
 `compare` says for every output whether the two recordings agree:
@@ -91,10 +92,16 @@ def record_scenarios(build, out, prefix, names):
             sys.exit(f"lockstep_outputs: dservo run {f} failed:\n{r.stdout}")
 
 
-def record_fw_standin(build, out, prefix):
-    dest = os.path.join(out, "standin", "fw-vs-drive")
+def record_fw_standin(build, out, prefix, scalar):
+    dest = os.path.join(out, "standin", f"fw-vs-drive-{scalar}")
     os.makedirs(dest, exist_ok=True)
-    name = f"{prefix}-fw"
+    name = f"{prefix}-fw-{scalar}"
+    # The example configuration with the control law's scalar set (it names no other file).
+    config = os.path.join(dest, "joint1.yaml")
+    with open(os.path.join(ROOT, "firmware", "app", "examples", "joint1.yaml")) as f:
+        text = f.read()
+    with open(config, "w") as f:
+        f.write(text + f"\nscalar: {scalar}\n")
     broker = start_broker(build, name, dest)
     bus = f"loopback:{name}?wait_ms=3000"
     try:
@@ -104,8 +111,7 @@ def record_fw_standin(build, out, prefix):
             stdout=open(os.path.join(dest, "drive.log"), "w"), stderr=subprocess.STDOUT)
         time.sleep(0.1)
         fw = subprocess.Popen(
-            [program(build, "firmware/app/dservo-fw"), "--config",
-             os.path.join(ROOT, "firmware", "app", "examples", "joint1.yaml"), "--bus", bus,
+            [program(build, "firmware/app/dservo-fw"), "--config", config, "--bus", bus,
              "--mode", "lockstep", "--telemetry", os.path.join(dest, "fw.csv"),
              "--summary", os.path.join(dest, "fw-summary.json")],
             stdout=open(os.path.join(dest, "fw.log"), "w"), stderr=subprocess.STDOUT)
@@ -116,7 +122,7 @@ def record_fw_standin(build, out, prefix):
             sys.exit("lockstep_outputs: dservo-fw failed (see " + dest + "/fw.log)")
     finally:
         stop(broker)
-    print("  stand-in drive: done", flush=True)
+    print(f"  stand-in drive ({scalar}): done", flush=True)
 
 
 def record_sim_standin(build, out, prefix):
@@ -159,7 +165,8 @@ def record(args):
     print(f"lockstep_outputs: recording {build} into {out}", flush=True)
     record_scenarios(build, out, prefix, args.scenario)
     if not args.no_standins:
-        record_fw_standin(build, out, prefix)
+        for scalar in ("double", "float", "fixed"):
+            record_fw_standin(build, out, prefix, scalar)
         record_sim_standin(build, out, prefix)
     return 0
 
