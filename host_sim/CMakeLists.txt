@@ -26,15 +26,29 @@ target_link_libraries(dservo_sim_nomalloc PUBLIC Eigen3::Eigen PRIVATE yaml-cpp 
 # Directory of the shipped model files, for tests and tools.
 set(DSERVO_SIM_MODELS_DIR ${CMAKE_CURRENT_SOURCE_DIR}/models CACHE INTERNAL "")
 
-# The emulated CiA 402 drive amplifiers (one DriveNode per joint): pure protocol logic, no I/O.
-add_library(dservo_sim_drive STATIC drive/src/drive_node.cpp)
+# The emulated CiA 402 drive amplifiers (one DriveNode per joint) and the routing of the
+# controllers' frames to them: pure protocol logic, no I/O.
+add_library(dservo_sim_drive STATIC drive/src/drive_node.cpp drive/src/router.cpp)
 target_include_directories(dservo_sim_drive PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/drive/include)
 target_link_libraries(dservo_sim_drive PUBLIC dservo_protocol dservo_buslink PRIVATE dservo_warnings)
 
-# The bus process (`dservo-sim run`): plant + drives + hal bus, lockstep or real time.
-add_library(dservo_sim_bus STATIC drive/src/bus_run.cpp drive/src/run_outputs.cpp)
+# The simulator's cycle logic without I/O (SimCore: plant + drives + the bus contract), for the
+# bus process and for an in-process engine.
+add_library(dservo_sim_core STATIC drive/src/sim_core.cpp)
+target_link_libraries(dservo_sim_core PUBLIC dservo_sim dservo_sim_drive PRIVATE dservo_warnings)
+
+# The bus process (`dservo-sim run`): SimCore over a hal bus, lockstep or real time, with its
+# recorder (telemetry, candump log, bus load) and the summary.
+add_library(dservo_sim_bus STATIC
+  drive/src/bus_run.cpp
+  drive/src/run_outputs.cpp
+  drive/src/recorder.cpp
+  drive/src/sim_port.cpp
+  drive/src/schedule.cpp
+  drive/src/lockstep_scheduler.cpp
+  drive/src/realtime_scheduler.cpp)
 target_include_directories(dservo_sim_bus PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/drive/include)
-target_link_libraries(dservo_sim_bus PUBLIC dservo_sim dservo_sim_drive dservo_buslink_hal dservo_hal
+target_link_libraries(dservo_sim_bus PUBLIC dservo_sim_core dservo_buslink_hal dservo_hal
                       PRIVATE fmt::fmt nlohmann_json::nlohmann_json dservo_warnings)
 
 add_library(dservo_sim_cli STATIC app/cmd_dynamics.cpp app/cmd_drives.cpp app/cmd_run.cpp

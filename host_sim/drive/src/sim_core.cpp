@@ -1,0 +1,174 @@
+#include "dservo/sim/sim_core.hpp"
+
+#include <cmath>
+
+#include "dservo/buslink/lockstep.hpp"
+#include "dservo/protocol/nmt.hpp"
+
+namespace dservo::sim {
+
+namespace dp = dservo::protocol;
+
+SimCore::SimCore(const SimCoreConfig& c)
+    : period_s_(c.period_s),
+      joints_(c.joints),
+      hold_back_(c.hold_back),
+      plant_(c.model),
+      router_(c.joints) {
+  const int n = plant_.dof();
+  std::uint32_t driven_mask = 0;
+  for (int j : joints_) driven_mask |= 1u << static_cast<unsigned>(j - 1);
+  const std::uint32_t all = (1u << static_cast<unsigned>(n)) - 1u;
+  plant_.set_locked_joints(all & ~driven_mask);
+  for (int i = 0; i < n; ++i) {
+    if (((driven_mask >> i) & 1u) == 0u) held_joints_.push_back(i + 1);
+  }
+  if (c.payload_change)
+    plant_.schedule_payload_change(c.payload_change->time_s, c.payload_change->payload);
+  const JointVector q0 = c.initial_q_rad ? *c.initial_q_rad : JointVector::Zero(n);
+  plant_.reset(q0, JointVector::Zero(n));
+  v_c_V_ = JointVector::Zero(n);
+
+  const auto period_us = static_cast<std::uint32_t>(std::llround(period_s_ * 1e6));
+  for (int j : joints_) {
+    const Drive& d = c.model.joints[static_cast<std::size_t>(j - 1)].drive;
+    DriveNodeConfig dc;
+    dc.joint = static_cast<std::uint8_t>(j);
+    dc.period_us = period_us;
+    dc.motor = {d.encoder_cpr, d.R_a_ohm, d.k_t_Nm_A, d.k_v_V_s_rad, d.G_v};
+    dc.hold_stale_cycles = c.hold_stale_cycles;
+    dc.rpdo_timeout_cycles = c.rpdo_timeout_cycles;
+    drives_.emplace_back(dc);
+  }
+  controller_seen_.assign(drives_.size(), false);
+}
+
+void SimCore::take_outputs(DriveNode& d, Frames& into) {
+  for (std::size_t i = 0; i < d.output_count(); ++i) into.push(d.outputs()[i]);
+  d.clear_outputs();
+}
+
+const SimCore::Frames& SimCore::boot() {
+  out_.clear();
+  for (DriveNode& d : drives_) {
+    d.boot();
+    take_outputs(d, out_);
+  }
+  return out_;
+}
+
+const SimCore::Frames& SimCore::announce() {
+  out_.clear();
+  for (const DriveNode& d : drives_) {
+    dp::Frame f;
+    if (dp::nmt::encode_heartbeat(d.node_id(), d.nmt_state(), f)) out_.push(f);
+  }
+  return out_;
+}
+
+bool SimCore::controllers_seen() const {
+  for (bool b : controller_seen_) {
+    if (!b) return false;
+  }
+  return true;
+}
+
+void SimCore::deliver(std::size_t k, const dp::Frame& f) {
+  if (drives_[k].on_frame(f, cycle32())) router_.end_cycle(k);
+  take_outputs(drives_[k], out_);  // SDO answers go out at once
+}
+
+void SimCore::deliver_or_hold(std::size_t k, const dp::Frame& f) {
+  if (hold_back_ && in_cycles_ && !router_.admit(k, f)) return;
+  deliver(k, f);
+}
+
+const SimCore::Frames& SimCore::on_frame(const dp::Frame& f) {
+  out_.clear();
+  const Route r = router_.route(f);
+  if (r.kind == Route::Kind::kAllDrives) {
+    for (std::size_t k = 0; k < drives_.size(); ++k) deliver_or_hold(k, f);
+  } else if (r.kind == Route::Kind::kDrive) {
+    dp::nmt::Heartbeat hb;
+    if (!in_cycles_ && dp::nmt::decode_heartbeat(f, hb)) controller_seen_[r.drive] = true;
+    deliver_or_hold(r.drive, f);
+  }
+  return out_;
+}
+
+const SimCore::Frames& SimCore::begin_cycle() {
+  out_.clear();
+  in_cycles_ = true;
+  // Every drive's frames of this cycle are made at once (sensors at t_k) and go out in the
+  // order of rule 1.
+  const Measurement& m = plant_.measure();
+  std::array<buslink::DriveBurst, kMaxJoints> bursts{};
+  for (std::size_t k = 0; k < drives_.size(); ++k) {
+    const auto i = static_cast<Eigen::Index>(joints_[k] - 1);
+    const DriveSensors sensors{m.encoder_counts[i], m.motor_velocity_rad_s[i], m.current_A[i]};
+    drives_[k].on_sync(cycle32(), sensors);
+    router_.open_cycle(k);
+    bursts[k] = {drives_[k].outputs(), drives_[k].output_count()};
+  }
+  sync_counter_ = dp::sync::next_counter(sync_counter_, dp::sync::kMaxOverflow);
+  dp::Frame sync;
+  dp::sync::encode_sync(dp::sync::Sync{true, sync_counter_}, sync);
+  std::array<dp::Frame, kMaxFrames> ordered;
+  const std::size_t n =
+      buslink::order_cycle_start(bursts.data(), drives_.size(), &sync, ordered.data(), kMaxFrames);
+  for (std::size_t i = 0; i < n; ++i) out_.push(ordered[i]);
+  for (DriveNode& d : drives_) d.clear_outputs();
+  // Frames held back from the previous cycle come first, in their order (rule 4).
+  if (hold_back_) {
+    Router::Held held;
+    for (std::size_t k = 0; k < drives_.size(); ++k) {
+      router_.release(k, held);
+      for (const dp::Frame& f : held) deliver_or_hold(k, f);
+    }
+  }
+  return out_;
+}
+
+const SimCore::CycleEnd& SimCore::end_cycle() {
+  end_.cycle = cycle_;
+  end_.frames.clear();
+  v_c_V_.setZero();  // held joints: 0 V (their brakes hold them anyway)
+  for (std::size_t k = 0; k < drives_.size(); ++k) {
+    v_c_V_[joints_[k] - 1] = drives_[k].end_cycle(cycle32());
+    take_outputs(drives_[k], end_.frames);
+  }
+  plant_.set_command_voltages(v_c_V_);
+  plant_.advance(period_s_);
+  const TrueState& t = plant_.true_state();
+  end_.row_count = drives_.size();
+  for (std::size_t k = 0; k < drives_.size(); ++k) {
+    const auto i = static_cast<Eigen::Index>(joints_[k] - 1);
+    TelemetryRow& r = end_.rows[k];
+    r.cycle = cycle32();
+    // (k + 1) period from the cycle number: the plant's own clock sums sub-steps and drifts
+    // by rounding; the row's time is the exact end of the cycle.
+    r.t_s = static_cast<double>(cycle_ + 1) * period_s_;
+    r.joint = joints_[k];
+    r.q_rad = t.q_rad[i];
+    r.qd_rad_s = t.qd_rad_s[i];
+    r.q_motor_rad = t.q_motor_rad[i];
+    r.v_c_V = v_c_V_[i];
+    r.v_a_V = t.v_a_V[i];
+    r.current_A = t.current_A[i];
+    r.d_Nm = t.coupling_d_Nm[i];
+    r.drive_state = static_cast<int>(drives_[k].state());
+  }
+  ++cycle_;
+  return end_;
+}
+
+const SimCore::Frames& SimCore::shut_down() {
+  out_.clear();
+  for (DriveNode& d : drives_) {
+    d.shut_down();
+    take_outputs(d, out_);
+  }
+  return out_;
+}
+
+}  // namespace dservo::sim
