@@ -8,3 +8,8 @@ if(TARGET dservo_fw_config)
     SOURCES config_test.cpp
     LIBS dservo_fw_config)
 endif()
+if(TARGET dservo_fw_runtime)
+  dservo_add_test(dservo_fw_runner_tests unit
+    SOURCES runner_test.cpp
+    LIBS dservo_fw_runtime dservo_buslink_hal dservo_hal)
+endif()

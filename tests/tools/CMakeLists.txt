@@ -7,3 +7,7 @@ dservo_add_test(plan_tool_tests unit SOURCES plan_cli_test.cpp LIBS dservo_sim d
 target_compile_definitions(plan_tool_tests PRIVATE DSERVO_TOOL="$<TARGET_FILE:dservo>"
                                                    DSERVO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 add_dependencies(plan_tool_tests dservo)
+dservo_add_test(fw_cli_tests unit SOURCES fw_cli_test.cpp)
+target_include_directories(fw_cli_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
+target_compile_definitions(fw_cli_tests PRIVATE DSERVO_FW_EXE="$<TARGET_FILE:dservo-fw>")
+add_dependencies(fw_cli_tests dservo-fw)

@@ -1,26 +1,22 @@
-// dservo-fw replaces the global operator new to count allocations made while the loop runs
-// (after set_running(true)): the summary reports the count and a test asserts it is 0.
+// The replaced global operator new of dservo_alloc_count (alloc_count.hpp). In its own
+// translation unit, so that the compiler never pairs an inlined new with a free().
+#include "dservo/app/alloc_count.hpp"
+
 #include <atomic>
 #include <cstdlib>
 #include <new>
 
-namespace dservo::app {
+namespace dservo::alloc_count {
 namespace {
-std::atomic<bool> g_running{false};
-std::atomic<long> g_after{0};
+std::atomic<long> g_allocations{0};
 }  // namespace
-void set_running(bool on) {
-  g_running.store(on, std::memory_order_release);
+long total() {
+  return g_allocations.load(std::memory_order_relaxed);
 }
-long allocations_since_running() {
-  return g_after.load(std::memory_order_relaxed);
-}
-}  // namespace dservo::app
+}  // namespace dservo::alloc_count
 
 void* operator new(std::size_t n) {
-  if (dservo::app::g_running.load(std::memory_order_relaxed)) {
-    dservo::app::g_after.fetch_add(1, std::memory_order_relaxed);
-  }
+  dservo::alloc_count::g_allocations.fetch_add(1, std::memory_order_relaxed);
   if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
   throw std::bad_alloc();
 }

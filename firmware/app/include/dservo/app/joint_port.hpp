@@ -1,0 +1,98 @@
+// One joint on a bus: the frames received for the coming step (in bus order), the step, the
+// joint's frames sent in the order it made them (RPDO1 last: rule 2 of the bus contract,
+// firmware/buslink/include/dservo/buslink/lockstep.hpp), the cycle's statistics and telemetry
+// row. What both runners (lockstep_runner.hpp, realtime_runner.hpp) share; it owns no thread
+// and no clock, and allocates nothing after construction.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "dservo/app/run_stats.hpp"
+#include "dservo/app/telemetry_writer.hpp"
+#include "dservo/buslink/frame_bridge.hpp"
+#include "dservo/buslink/frame_list.hpp"
+#include "dservo/hal/can.h"
+#include "dservo/joint/joint.hpp"
+
+namespace dservo::app {
+
+template <class S>
+class JointPort {
+ public:
+  static constexpr std::size_t kBatch = 64;  // frames one step takes at most
+
+  // `telemetry` may be nullptr (no file); both must outlive the port.
+  JointPort(joint::Joint<S>& joint, hal::CanBus& bus, TelemetryWriter* telemetry)
+      : joint_(joint), bus_(bus), telemetry_(telemetry) {}
+
+  // Power-on: the joint's boot-up (and, self-starting, its first frames) go out.
+  void start() {
+    joint_.start(out_);
+    send_outputs();
+  }
+  // A frame received for the coming step, in bus order (dropped when the batch is full).
+  void take(const protocol::Frame& f) { batch_.push(f); }
+  bool batch_full() const { return batch_.full(); }
+  // A received frame through the one frame bridge: false (and counted) if it is not a
+  // protocol frame, which is then never acted on.
+  bool to_protocol(const hal::CanFrame& h, protocol::Frame& f) { return bridge_.to_protocol(h, f); }
+
+  // One step of cycle `cycle` with the frames taken since the last one.
+  void step(uint32_t cycle, uint32_t deadline_misses, bool fault_reset) {
+    joint::StepInputs in;
+    in.cycle = cycle;
+    in.frames = batch_.data();
+    in.frame_count = batch_.size();
+    in.deadline_misses = deadline_misses;
+    in.fault_reset = fault_reset;
+    joint_.step(in, out_);
+    send_outputs();
+    stats_.add(out_.telemetry);
+    if (telemetry_ != nullptr) telemetry_->row(out_.telemetry);
+    batch_.clear();
+    last_cycle_ = cycle;
+  }
+  // The orderly stop: one more step, in the cycle after the last, that disables the drive
+  // (controlword 0, zero command) and sends that out.
+  void shut_down() {
+    joint::StepInputs in;
+    in.cycle = last_cycle_ + 1;
+    in.shutdown = true;
+    joint_.step(in, out_);
+    send_outputs();
+  }
+  // One frame of the joint's own outside a step (a heartbeat before the first SYNC).
+  void send(const protocol::Frame& f) {
+    hal::CanFrame h;
+    if (!buslink::to_hal(f, h) || bus_.send(h, hal::Timeout::from_ms(10)) != hal::Status::ok) {
+      ++send_failures_;
+    }
+  }
+
+  joint::Joint<S>& joint() { return joint_; }
+  const joint::Joint<S>& joint() const { return joint_; }
+  hal::CanBus& bus() { return bus_; }
+  const RunStats& stats() const { return stats_; }
+  // What the last step (or start, or stop) made: its frames, as sent, and its telemetry row.
+  const joint::StepOutputs& last_outputs() const { return out_; }
+  const buslink::BridgeCounters& rejected() const { return bridge_.counters(); }
+  uint64_t send_failures() const { return send_failures_; }
+
+ private:
+  void send_outputs() {
+    for (std::size_t i = 0; i < out_.count; ++i) send(out_.frames[i]);
+  }
+
+  joint::Joint<S>& joint_;
+  hal::CanBus& bus_;
+  TelemetryWriter* telemetry_;
+  buslink::FrameBridge bridge_;
+  buslink::FrameList<kBatch> batch_;
+  joint::StepOutputs out_;
+  RunStats stats_;
+  uint32_t last_cycle_ = 0;
+  uint64_t send_failures_ = 0;
+};
+
+}  // namespace dservo::app

@@ -1,0 +1,50 @@
+// dservo-fw's summary of a run, as a struct, and its JSON (written at the end of the run, after
+// the loop: this part may allocate). The keys are those firmware/app/README.md lists; `dservo
+// run` (tools/dservo) and the tests read them.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+
+#include "dservo/app/run_stats.hpp"
+#include "dservo/hal/periodic_timer.h"
+#include "dservo/joint/joint.hpp"
+
+namespace dservo::app {
+
+struct FwSummary {
+  unsigned joint = 0, controller_node_id = 0, drive_node_id = 0;
+  std::string mode;  // "lockstep" or "realtime"
+  uint64_t cycles = 0, running_cycles = 0;
+  // Feedback frames (TPDO1) that failed a check, by reason, and status frames (TPDO2).
+  struct Rejected {
+    uint32_t total = 0, wrong_crc = 0, wrong_length = 0, repeated = 0, wrong_sequence = 0;
+    uint32_t status_frames = 0;
+  } frames_rejected;
+  struct Feedback {
+    uint32_t ok = 0, ok_some_lost = 0, lost_frames = 0, initial = 0, no_new_data = 0;
+  } feedback;
+  uint32_t bad_feedback_cycles = 0, deadline_misses = 0, faults = 0;
+  std::array<uint32_t, joint::kFaultKinds> faults_by_kind{};  // only non-zero ones are written
+  std::string final_fault, final_phase;
+  uint32_t commands_sent = 0, boot_ups = 0, nmt_commands = 0, drive_emcy = 0;
+  long allocations_after_start = 0;
+  double max_abs_error_rad = 0, rms_error_rad = 0, final_error_rad = 0, peak_voltage_V = 0;
+  // Realtime: the loop's wake-up latency in microseconds (lockstep: no samples, all 0).
+  struct WakeLatency {
+    uint64_t samples = 0;
+    double min = 0, mean = 0, p99_upper = 0, max = 0;
+  } wake_latency_us;
+};
+
+// The summary of a joint's run from its counters, its run statistics and the loop's latency.
+FwSummary make_summary(const joint::JointConfig& cfg, bool lockstep, const joint::Counters& c,
+                       joint::FaultKind final_fault, joint::Phase final_phase,
+                       const RunStats& stats, const hal::LatencyStats& wake, long allocations);
+
+std::string summary_json(const FwSummary& s);
+// To `path`, or stdout for "" and "-". False (and a line on stderr) if it cannot be written.
+bool write_summary(const FwSummary& s, const std::string& path);
+
+}  // namespace dservo::app

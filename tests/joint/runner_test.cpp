@@ -1,0 +1,153 @@
+// dservo-fw's lockstep loop stepped without a process: the runner takes the frames of an
+// in-process bus one by one (LockstepRunner::on_frame, finish_cycle), as an engine that
+// schedules the joints itself would. Against the joint stepped directly with the same drive:
+// the bus and the runner add transport only, the telemetry is the same bit for bit.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <string>
+#include <vector>
+
+#include "dservo/app/joint_port.hpp"
+#include "dservo/app/lockstep_runner.hpp"
+#include "dservo/buslink/frame_bridge.hpp"
+#include "dservo/buslink/lockstep.hpp"
+#include "dservo/hal/bus_factory.h"
+#include "dservo/hal/clock.h"
+#include "dservo/joint/joint.hpp"
+#include "scripted_drive.hpp"
+
+namespace {
+
+namespace dp = dservo::protocol;
+namespace hal = dservo::hal;
+using namespace dservo;
+using D = control::FloatScalars<double>;
+
+joint::JointConfig config() {
+  joint::JointConfig c;
+  control::MotorData m{10.0, 2.0, 2.0, 0.01, 100.0, 50.0, 1.0};
+  control::DesignSpec spec;
+  spec.scheme = control::Scheme::kPositionVelocity;
+  spec.omega_n_rad_s = 10;
+  spec.zeta = 0.8;
+  c.design = control::design_gains(m, spec).design;
+  c.servo.period_s = 0.001;
+  c.servo.v_max_V = 500;
+  c.servo.feedforward = true;
+  c.k_r = 100;
+  c.encoder_cpr = 4096;
+  c.voltage_lsb_uV = 20000;
+  c.trajectory = {joint::TrajectoryKind::kQuintic, 0.0, 0.5, 0.05, 1.0, 0.0};
+  c.limits = {-1.0, 1.0, 5.0};
+  return c;
+}
+
+bool same(const joint::Telemetry& a, const joint::Telemetry& b) {
+  return a.cycle == b.cycle && a.t_s == b.t_s && a.q_d_rad == b.q_d_rad && a.q_rad == b.q_rad &&
+         a.e_rad == b.e_rad && a.v_c_V == b.v_c_V && a.node == b.node && a.phase == b.phase &&
+         a.drive_state == b.drive_state && a.controlword == b.controlword &&
+         a.feedback_fresh == b.feedback_fresh && a.running == b.running &&
+         a.saturated == b.saturated && a.fault == b.fault;
+}
+
+TEST(LockstepRunner, StepsAJointFrameByFrameWithoutAProcessAsTheJointAloneWould) {
+  const std::string bus_name = "runner-test-" + std::to_string(::getpid());
+  hal::OpenResult fw_bus = hal::open_bus("inproc:" + bus_name);
+  hal::OpenResult drive_bus = hal::open_bus("inproc:" + bus_name);
+  ASSERT_TRUE(fw_bus && drive_bus) << fw_bus.error << drive_bus.error;
+
+  // Through the bus and the runner.
+  joint::Joint<D> j;
+  ASSERT_TRUE(j.init(config()).ok());
+  app::JointPort<D> port(j, *fw_bus.bus, nullptr);
+  hal::ManualClock clock;  // the runner's clock: never read when stepped frame by frame
+  app::LockstepRunner<D> runner(port, clock, app::LockstepConfig{});
+  app::RunControl ctl;
+  dservo::testing::ScriptedDrive drive;
+
+  // The same joint and drive stepped directly.
+  joint::Joint<D> ref;
+  ASSERT_TRUE(ref.init(config()).ok());
+  dservo::testing::ScriptedDrive ref_drive;
+  joint::StepOutputs ref_out;
+  ref.start(ref_out);
+  for (std::size_t i = 0; i < ref_out.count; ++i) ref_drive.receive(ref_out.frames[i]);
+  const dp::Frame ref_boot = ref_drive.boot();  // (before the first SYNC: cycle 0 has it)
+
+  port.start();
+  buslink::FrameBridge bridge;
+  const auto drive_takes_what_came = [&] {
+    hal::CanFrame h;
+    dp::Frame f;
+    while (drive_bus.bus->receive(h, hal::Timeout::no_wait()) == hal::Status::ok) {
+      if (bridge.to_protocol(h, f)) drive.receive(f);
+    }
+  };
+  drive_takes_what_came();
+  {
+    hal::CanFrame h;
+    ASSERT_TRUE(buslink::to_hal(drive.boot(), h));
+    ASSERT_EQ(drive_bus.bus->send(h, hal::Timeout::no_wait()), hal::Status::ok);
+  }
+
+  uint8_t sync_counter = 0;
+  int running = 0;
+  for (uint32_t k = 0; k < 1300; ++k) {
+    // The SYNC producer's side: the drive's burst around the SYNC (rule 1).
+    const std::vector<dp::Frame> burst = drive.produce();
+    sync_counter = dp::sync::next_counter(sync_counter, dp::sync::kMaxOverflow);
+    dp::Frame sync;
+    dp::sync::encode_sync({true, sync_counter}, sync);
+    const buslink::DriveBurst b{burst.data(), burst.size()};
+    std::vector<dp::Frame> ordered(burst.size() + 1);
+    ordered.resize(buslink::order_cycle_start(&b, 1, &sync, ordered.data(), ordered.size()));
+    for (const dp::Frame& f : ordered) {
+      hal::CanFrame h;
+      ASSERT_TRUE(buslink::to_hal(f, h));
+      ASSERT_EQ(drive_bus.bus->send(h, hal::Timeout::no_wait()), hal::Status::ok);
+    }
+    // The joint's side: every frame that came, one by one; the SYNC opens cycle k.
+    bool opened = false;
+    hal::CanFrame h;
+    while (fw_bus.bus->receive(h, hal::Timeout::no_wait()) == hal::Status::ok) {
+      dp::Frame f;
+      ASSERT_TRUE(port.to_protocol(h, f));
+      opened = runner.on_frame(f) || opened;
+    }
+    ASSERT_TRUE(opened) << "cycle " << k;
+    ASSERT_EQ(runner.cycle(), k);
+    runner.finish_cycle(ctl);
+    drive_takes_what_came();
+
+    joint::StepInputs in;
+    in.cycle = k;
+    std::vector<dp::Frame> ref_frames = ref_drive.produce();
+    if (k == 0) ref_frames.insert(ref_frames.begin(), ref_boot);
+    in.frames = ref_frames.data();
+    in.frame_count = ref_frames.size();
+    ref.step(in, ref_out);
+    for (std::size_t i = 0; i < ref_out.count; ++i) ref_drive.receive(ref_out.frames[i]);
+
+    ASSERT_EQ(port.stats().cycles, k + 1);
+    const joint::StepOutputs& out = port.last_outputs();
+    ASSERT_TRUE(same(out.telemetry, ref_out.telemetry)) << "cycle " << k;
+    ASSERT_EQ(out.count, ref_out.count) << "cycle " << k;
+    for (std::size_t i = 0; i < out.count; ++i) ASSERT_EQ(out.frames[i], ref_out.frames[i]);
+    if (ref_out.telemetry.running) ++running;
+    ASSERT_EQ(drive.theta_rad, ref_drive.theta_rad) << "cycle " << k;
+  }
+  EXPECT_EQ(j.phase(), joint::Phase::kRunning);
+  EXPECT_GT(running, 1200);
+  EXPECT_EQ(port.stats().running, static_cast<uint64_t>(running));
+  EXPECT_NEAR(drive.theta_rad / 100.0, 0.5, 1e-3) << "at the goal";
+  const joint::Counters a = j.counters(), r = ref.counters();
+  EXPECT_EQ(a.commands_sent, r.commands_sent);
+  EXPECT_EQ(a.frames_rejected, 0u);
+  EXPECT_EQ(runner.counters().sync_seen, 1300u);
+  EXPECT_EQ(port.send_failures(), 0u);
+  EXPECT_EQ(port.rejected().rejected, 0u);
+}
+
+}  // namespace
