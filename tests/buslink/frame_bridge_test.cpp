@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <string>
+
 #include "dservo/buslink/filters.hpp"
 
 namespace {
@@ -66,6 +68,19 @@ TEST(FrameBridge, AnythingElseIsRejectedCountedByReasonAndLeftUntouched) {
   dp::Frame f;
   EXPECT_TRUE(bridge.to_protocol(classic(0x181, 8), f));
   EXPECT_EQ(bridge.counters().rejected, 6u) << "a good frame is not counted";
+
+  char line[256];
+  ASSERT_GT(bl::describe(bridge.counters(), line, sizeof line), 0u);
+  const std::string text = line;
+  EXPECT_EQ(text.rfind("6 frames on the bus were not classic base-format data frames", 0), 0u)
+      << text;
+  EXPECT_NE(text.find("(extended 1, remote 1, fd 1, error 1, id > 0x7FF 1, longer than 8 1)"),
+            std::string::npos)
+      << text;
+  EXPECT_EQ(bl::describe(bl::BridgeCounters{}, line, sizeof line), 0u) << "nothing to say";
+  char tiny[8];
+  EXPECT_EQ(bl::describe(bridge.counters(), tiny, sizeof tiny), 7u) << "cut, still terminated";
+  EXPECT_EQ(std::string(tiny), "6 frame");
 }
 
 TEST(FrameBridge, ToHalCopiesAProtocolFrameAndRefusesWhatTheProtocolNeverMakes) {

@@ -5,4 +5,4 @@ target_link_libraries(dservo_test_support INTERFACE dservo_control dservo_trajec
 
 dservo_add_test(control_tests unit
   SOURCES schemes_test.cpp feedforward_test.cpp svf_test.cpp fixed_test.cpp design_pi_test.cpp
-  LIBS dservo_test_support)
+  LIBS dservo_test_support dservo_alloc_count)

@@ -3,23 +3,15 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <cstdlib>
-#include <new>
+#include <vector>
 
+#include "dservo/app/alloc_count.hpp"
 #include "motor_loop.hpp"
 
 namespace {
-int g_allocations = 0;
+// Every heap allocation in this test binary is counted (dservo_alloc_count).
+long allocations() { return dservo::alloc_count::total(); }
 }  // namespace
-
-// Every heap allocation in this test binary goes through here and is counted.
-void* operator new(std::size_t n) {
-  ++g_allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace {
 
@@ -176,7 +168,7 @@ TEST(Pi, BiasEntersBeforeSaturationAndLimitsTheIntegrator) {
 
 // A tick of each scheme, float and fixed, makes no heap allocation.
 template <class S>
-int allocations_per_run(Scheme s) {
+long allocations_per_run(Scheme s) {
   DesignSpec sp;
   sp.scheme = s;
   sp.omega_n_rad_s = 10;
@@ -191,19 +183,19 @@ int allocations_per_run(Scheme s) {
   ServoState<S> st;
   servo_reset(c, st, typename S::angle{}, typename S::volt{});
   const ServoInput<S> in = test::make_input<S>(test::RefSample{1.0, 2.0, 3.0, 4.0}, 0.5, 0.1, 0.2);
-  const int before = g_allocations;
+  const long before = allocations();
   for (int k = 0; k < 1000; ++k) {
     const ServoOutput<S> out = servo_apply(c, st, in);
     if (!out.valid) return -1;
   }
-  return g_allocations - before;
+  return allocations() - before;
 }
 
 TEST(NoAllocation, TickOfEverySchemeAllocatesNothing) {
   // The counter works: a vector allocates.
-  const int before = g_allocations;
+  const long before = allocations();
   { std::vector<int> v(10); (void)v; }
-  ASSERT_GT(g_allocations, before);
+  ASSERT_GT(allocations(), before);
   for (Scheme s : {Scheme::kPosition, Scheme::kPositionVelocity, Scheme::kPositionVelocityAcceleration}) {
     EXPECT_EQ(allocations_per_run<FloatScalars<float>>(s), 0);
     EXPECT_EQ(allocations_per_run<FloatScalars<double>>(s), 0);

@@ -3,8 +3,8 @@
 find_package(nlohmann_json 3 REQUIRED)
 dservo_add_test(dservo_drive_tests unit
   SOURCES drive_node_test.cpp locked_joints_test.cpp run_outputs_test.cpp sim_core_test.cpp
-          alloc_counter.cpp
-  LIBS dservo_sim_drive dservo_sim_core dservo_sim_bus dservo_sim nlohmann_json::nlohmann_json)
+  LIBS dservo_sim_drive dservo_sim_core dservo_sim_bus dservo_sim dservo_alloc_count
+       nlohmann_json::nlohmann_json)
 target_compile_definitions(dservo_drive_tests PRIVATE
   DSERVO_SIM_MODELS_DIR="${DSERVO_SIM_MODELS_DIR}")
 
@@ -22,4 +22,5 @@ target_compile_definitions(dservo_drive_integration_tests PRIVATE
   DSERVO_SIM_EXE="$<TARGET_FILE:dservo-sim>"
   STANDIN_CONTROLLER_EXE="$<TARGET_FILE:standin_controller>"
   DSERVO_SIM_MODELS_DIR="${DSERVO_SIM_MODELS_DIR}")
+target_include_directories(dservo_drive_integration_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 add_dependencies(dservo_drive_integration_tests dservo-canbus dservo-sim standin_controller)

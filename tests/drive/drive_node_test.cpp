@@ -5,6 +5,7 @@
 #include <cmath>
 #include <vector>
 
+#include "dservo/app/alloc_count.hpp"
 #include "dservo/protocol/protocol.hpp"
 #include "dservo/sim/drive_node.hpp"
 
@@ -14,10 +15,6 @@ namespace nmt = dservo::protocol::nmt;
 using dservo::sim::DriveNode;
 using dservo::sim::DriveNodeConfig;
 using dservo::sim::DriveSensors;
-
-// Counting global operator new (alloc_counter.cpp): the cycle path must not allocate.
-extern thread_local bool g_count_allocations;
-extern thread_local int g_allocations;
 
 namespace {
 
@@ -385,8 +382,8 @@ TEST_F(Fixture, CyclePathDoesNotAllocate) {
   const dp::Frame f = m.command(1000);
   dp::Frame hb;
   nmt::encode_heartbeat(kCtrl, nmt::NodeState::kOperational, hb);
-  g_allocations = 0;
-  g_count_allocations = true;
+  dservo::alloc_count::Window allocations;  // the counting operator new of dservo_alloc_count
+  allocations.start();
   for (std::uint32_t k = 100; k < 200; ++k) {
     drive.on_sync(k, m.sensors);
     drive.clear_outputs();
@@ -395,6 +392,6 @@ TEST_F(Fixture, CyclePathDoesNotAllocate) {
     drive.end_cycle(k);
     drive.clear_outputs();
   }
-  g_count_allocations = false;
-  EXPECT_EQ(g_allocations, 0);
+  allocations.stop();
+  EXPECT_EQ(allocations.count(), 0);
 }

@@ -4,6 +4,7 @@
 
 #include <random>
 
+#include "dservo/app/alloc_count.hpp"
 #include "dservo/sim/dynamics.hpp"
 #include "dservo/sim/model.hpp"
 #include "dservo/sim/plant.hpp"
@@ -143,19 +144,16 @@ TEST(LockedJoints, ShoulderWithElbowHeldMatchesTheOneJointEquation) {
   EXPECT_GT(std::abs(x - q0[0]), 0.01) << "the shoulder did move";
 }
 
-extern thread_local bool g_count_allocations;
-extern thread_local int g_allocations;
-
 TEST(LockedJoints, AdvanceWithHeldJointsDoesNotAllocate) {
   Plant p(model("puma560.yaml"));
   p.set_locked_joints(0b101010);
   const JointVector v = JointVector::Constant(6, 10.0);
-  g_allocations = 0;
-  g_count_allocations = true;
+  dservo::alloc_count::Window allocations;
+  allocations.start();
   for (int k = 0; k < 50; ++k) {
     p.set_command_voltages(v);
     p.advance(0.001);
   }
-  g_count_allocations = false;
-  EXPECT_EQ(g_allocations, 0);
+  allocations.stop();
+  EXPECT_EQ(allocations.count(), 0);
 }

@@ -1,10 +1,8 @@
 // dservo-sim run as a process on the loopback bus, against the stand-in controller process:
 // broker, simulator and controller are each their own program. The only wall-clock assertion
 // is the lockstep real-time factor > 1.
-#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -17,43 +15,14 @@
 #include <vector>
 
 #include "dservo/hal/loopback.h"
-
-extern char** environ;
+#include "process.hpp"
 
 namespace {
 
-struct Child {
-  pid_t pid = -1;
-  std::string out_path;
-};
-
-Child spawn(const std::vector<std::string>& args, const std::string& out_path) {
-  std::vector<char*> argv;
-  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&fa, 1, 2);
-  Child c;
-  c.out_path = out_path;
-  EXPECT_EQ(posix_spawn(&c.pid, argv[0], &fa, nullptr, argv.data(), environ), 0) << args[0];
-  posix_spawn_file_actions_destroy(&fa);
-  return c;
-}
-
-int wait_exit(const Child& c) {
-  int status = 0;
-  if (waitpid(c.pid, &status, 0) != c.pid) return -1;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using dservo::test::Child;
+using dservo::test::slurp;
+using dservo::test::spawn;
+using dservo::test::wait_exit;
 
 std::vector<std::string> lines_of(const std::string& text) {
   std::vector<std::string> out;

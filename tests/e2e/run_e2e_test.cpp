@@ -17,6 +17,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "process.hpp"
 #include "run_command.hpp"
 
 namespace {
@@ -32,10 +33,7 @@ Result run(const std::string& args) {
 }
 
 std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::ostringstream s;
-  s << f.rdbuf();
-  return s.str();
+  return dservo::test::slurp(p.string());
 }
 
 fs::path out_dir(const std::string& name) {

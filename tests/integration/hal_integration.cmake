@@ -9,4 +9,5 @@ dservo_add_test(hal_integration_tests integration
 target_compile_definitions(hal_integration_tests PRIVATE
   DSERVO_CANBUS_EXE="$<TARGET_FILE:dservo-canbus>"
   HAL_CYCLIC_NODE_EXE="$<TARGET_FILE:hal_cyclic_node>")
+target_include_directories(hal_integration_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 add_dependencies(hal_integration_tests dservo-canbus hal_cyclic_node)

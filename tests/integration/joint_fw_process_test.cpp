@@ -1,9 +1,7 @@
 // dservo-fw against the stand-in drive, each its own process on the loopback bus (broker
 // dservo-canbus). Counts frames and compares files; no wall-clock timing assertions.
-#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -16,57 +14,28 @@
 #include <thread>
 #include <vector>
 
-extern char** environ;
+#include <nlohmann/json.hpp>
+
+#include "process.hpp"
 
 namespace {
 
-struct Child {
-  pid_t pid = -1;
-};
+using dservo::test::Child;
+using dservo::test::slurp;
+using dservo::test::spawn;
+using dservo::test::wait_exit;
 
-Child spawn(const std::vector<std::string>& args, const std::string& out_path) {
-  std::vector<char*> argv;
-  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&fa, 1, 2);
-  Child c;
-  EXPECT_EQ(posix_spawn(&c.pid, argv[0], &fa, nullptr, argv.data(), environ), 0) << args[0];
-  posix_spawn_file_actions_destroy(&fa);
-  return c;
-}
-
-int wait_exit(const Child& c) {
-  int status = 0;
-  if (waitpid(c.pid, &status, 0) != c.pid) return -1;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
-
-std::string slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-// Flat numeric fields of the summary JSON ("key": number), nested keys as "outer.inner".
+// The numeric fields of the summary JSON, nested keys as "outer.inner".
 std::map<std::string, double> json_numbers(const std::string& text) {
   std::map<std::string, double> out;
-  std::regex outer("\"([a-z_]+)\": \\{([^}]*)\\}");
-  std::regex kv("\"([A-Za-z_]+)\": (-?[0-9.eE+-]+)");
-  for (auto it = std::sregex_iterator(text.begin(), text.end(), outer);
-       it != std::sregex_iterator(); ++it) {
-    const std::string inner = (*it)[2];
-    for (auto j = std::sregex_iterator(inner.begin(), inner.end(), kv); j != std::sregex_iterator();
-         ++j) {
-      out[(*it)[1].str() + "." + (*j)[1].str()] = std::stod((*j)[2]);
+  const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+  if (!j.is_object()) return out;
+  for (const auto& [k, v] : j.items()) {
+    if (v.is_number()) out[k] = v.get<double>();
+    if (!v.is_object()) continue;
+    for (const auto& [k2, v2] : v.items()) {
+      if (v2.is_number()) out[k + "." + k2] = v2.get<double>();
     }
-  }
-  for (auto j = std::sregex_iterator(text.begin(), text.end(), kv); j != std::sregex_iterator();
-       ++j) {
-    if (!out.count((*j)[1])) out[(*j)[1]] = std::stod((*j)[2]);
   }
   return out;
 }

@@ -1,15 +1,17 @@
 # dservo-fw against the stand-in drive on the loopback bus (label integration).
+find_package(nlohmann_json 3 REQUIRED)
 add_executable(standin_drive ${CMAKE_CURRENT_LIST_DIR}/standin_drive.cpp)
 target_link_libraries(standin_drive PRIVATE dservo_protocol dservo_buslink_hal dservo_hal
                       dservo_warnings)
 
 dservo_add_test(joint_integration_tests integration
   SOURCES ${CMAKE_CURRENT_LIST_DIR}/joint_fw_process_test.cpp
-  LIBS dservo_hal
+  LIBS dservo_hal nlohmann_json::nlohmann_json
   TIMEOUT 180)
 target_compile_definitions(joint_integration_tests PRIVATE
   DSERVO_CANBUS_EXE="$<TARGET_FILE:dservo-canbus>"
   DSERVO_FW_EXE="$<TARGET_FILE:dservo-fw>"
   STANDIN_DRIVE_EXE="$<TARGET_FILE:standin_drive>"
   DSERVO_FW_EXAMPLES="${PROJECT_SOURCE_DIR}/firmware/app/examples")
+target_include_directories(joint_integration_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 add_dependencies(joint_integration_tests dservo-canbus dservo-fw standin_drive)

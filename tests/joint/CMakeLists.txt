@@ -1,7 +1,7 @@
 # Unit tests of firmware/joint (and of dservo-fw's configuration), label unit.
 dservo_add_test(dservo_joint_tests unit
-  SOURCES joint_test.cpp alloc_counter.cpp
-  LIBS dservo_joint dservo_buslink)
+  SOURCES joint_test.cpp
+  LIBS dservo_joint dservo_buslink dservo_alloc_count)
 target_compile_features(dservo_joint_tests PRIVATE cxx_std_20)
 if(TARGET dservo_fw_config)
   dservo_add_test(dservo_fw_config_tests unit

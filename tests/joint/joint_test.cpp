@@ -7,12 +7,10 @@
 #include <functional>
 #include <vector>
 
+#include "dservo/app/alloc_count.hpp"
 #include "dservo/joint/joint.hpp"
 #include "scripted_drive.hpp"
-
-namespace dservo::testing {
-long allocation_count();  // alloc_counter.cpp
-}
+#include "textbook_joint.hpp"
 
 namespace dservo::joint {
 namespace {
@@ -21,27 +19,7 @@ namespace dp = dservo::protocol;
 using dservo::testing::ScriptedDrive;
 using D = control::FloatScalars<double>;
 
-JointConfig textbook_config() {
-  JointConfig c;
-  control::MotorData m{10.0, 2.0, 2.0, 0.01, 100.0, 50.0, 1.0};
-  control::DesignSpec spec;
-  spec.scheme = control::Scheme::kPositionVelocity;
-  spec.omega_n_rad_s = 10;
-  spec.zeta = 0.8;
-  const auto d = control::design_gains(m, spec);
-  EXPECT_TRUE(d.ok());
-  c.design = d.design;
-  c.servo.period_s = 0.001;
-  c.servo.v_max_V = 500;
-  c.servo.feedforward = true;
-  c.k_r = 100;
-  c.encoder_cpr = 4096;
-  c.voltage_lsb_uV = 20000;
-  c.trajectory = {TrajectoryKind::kQuintic, 0.0, 0.5, 0.05, 1.0, 0.0};
-  c.limits = {-1.0, 1.0, 5.0};
-  c.feedback_missing_cycles = 5;
-  return c;
-}
+using dservo::testing::textbook_config;
 
 // One joint and one drive, stepped cycle by cycle; the joint's frames go to the drive at once.
 template <class S = D>
@@ -545,9 +523,9 @@ TEST(JointAllocation, StepNeverAllocates) {
     si.cycle = r.cycle++;
     si.frames = in.data();
     si.frame_count = in.size();
-    const long before = dservo::testing::allocation_count();
+    const long before = dservo::alloc_count::total();
     j.step(si, out);
-    during += dservo::testing::allocation_count() - before;
+    during += dservo::alloc_count::total() - before;
     for (std::size_t i = 0; i < out.count; ++i) r.drive.receive(out.frames[i]);
   }
   EXPECT_EQ(during, 0);

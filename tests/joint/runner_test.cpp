@@ -17,6 +17,7 @@
 #include "dservo/hal/clock.h"
 #include "dservo/joint/joint.hpp"
 #include "scripted_drive.hpp"
+#include "textbook_joint.hpp"
 
 namespace {
 
@@ -26,22 +27,7 @@ using namespace dservo;
 using D = control::FloatScalars<double>;
 
 joint::JointConfig config() {
-  joint::JointConfig c;
-  control::MotorData m{10.0, 2.0, 2.0, 0.01, 100.0, 50.0, 1.0};
-  control::DesignSpec spec;
-  spec.scheme = control::Scheme::kPositionVelocity;
-  spec.omega_n_rad_s = 10;
-  spec.zeta = 0.8;
-  c.design = control::design_gains(m, spec).design;
-  c.servo.period_s = 0.001;
-  c.servo.v_max_V = 500;
-  c.servo.feedforward = true;
-  c.k_r = 100;
-  c.encoder_cpr = 4096;
-  c.voltage_lsb_uV = 20000;
-  c.trajectory = {joint::TrajectoryKind::kQuintic, 0.0, 0.5, 0.05, 1.0, 0.0};
-  c.limits = {-1.0, 1.0, 5.0};
-  return c;
+  return dservo::testing::textbook_config();
 }
 
 bool same(const joint::Telemetry& a, const joint::Telemetry& b) {

@@ -20,7 +20,7 @@ dservo_add_test(dservo_sim_plant_test sim
   LIBS dservo_sim dservo_sim_test_support)
 dservo_add_test(dservo_sim_alloc_test unit
   SOURCES alloc_test.cpp
-  LIBS dservo_sim_nomalloc dservo_sim_test_support)
+  LIBS dservo_sim_nomalloc dservo_sim_test_support dservo_alloc_count)
 dservo_add_test(dservo_sim_cli_test unit
   SOURCES cli_test.cpp
   LIBS dservo_sim dservo_sim_test_support)

@@ -1,33 +1,20 @@
 // The simulation step allocates nothing: checked two ways, with Eigen's runtime guard
 // (this binary and its dservo_sim_nomalloc library are built with EIGEN_RUNTIME_NO_MALLOC; any
-// Eigen heap allocation aborts while set_is_malloc_allowed(false)) and with a replaced
-// global operator new that counts every allocation.
+// Eigen heap allocation aborts while set_is_malloc_allowed(false)) and with the replaced
+// global operator new of dservo_alloc_count, which counts every allocation.
 #include <gtest/gtest.h>
 
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
+#include "dservo/app/alloc_count.hpp"
 #include "dservo/sim/dynamics.hpp"
 #include "dservo/sim/plant.hpp"
 #include "kdl_reference.hpp"
 
 namespace {
-std::atomic<long> g_news{0};
 int* volatile g_sink = nullptr;  // keeps the probe allocation observable
+long news() {
+  return dservo::alloc_count::total();  // the counting operator new of dservo_alloc_count
+}
 }  // namespace
-
-void* operator new(std::size_t size) {
-  g_news.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
 
 namespace dservo::sim {
 namespace {
@@ -50,7 +37,7 @@ TEST(HotPath, PlantAdvanceAndDynamicsDoNotAllocate) {
     plant.schedule_payload_change(0.005, p);
     plant.advance(1e-3);  // warm-up outside the guarded window
 
-    const long before = g_news.load();
+    const long before = news();
     Eigen::internal::set_is_malloc_allowed(false);
     for (int k = 0; k < 20; ++k) {
       plant.set_command_voltages(v);
@@ -64,17 +51,17 @@ TEST(HotPath, PlantAdvanceAndDynamicsDoNotAllocate) {
       dyn.forward_dynamics(q, qd, v, out);
     }
     Eigen::internal::set_is_malloc_allowed(true);
-    EXPECT_EQ(g_news.load() - before, 0) << file;
+    EXPECT_EQ(news() - before, 0) << file;
     EXPECT_TRUE(plant.true_state().payload_changed || plant.time_s() > 0.005);
   }
 }
 
 TEST(HotPath, CountingOperatorNewSeesAllocations) {
   // The counter works (otherwise the test above could not fail).
-  const long before = g_news.load();
+  const long before = news();
   g_sink = new int(3);
   delete g_sink;
-  EXPECT_EQ(g_news.load() - before, 1);
+  EXPECT_EQ(news() - before, 1);
 }
 
 }  // namespace

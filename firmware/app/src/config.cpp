@@ -249,9 +249,10 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
       r.keys(g, "gains", {"K_P", "T_P_s", "K_V", "T_V_s", "K_A", "T_A_s"});
       control::Design& d = c.design;
       d.scheme = spec.scheme;
-      d.I_T_kg_m2 = md.I_m_kg_m2 + md.b_avg_kg_m2 / (md.k_r * md.k_r);
-      d.k_m = md.G_v / md.k_v_V_s_rad;
-      d.T_m_s = md.R_a_ohm * d.I_T_kg_m2 / (md.k_v_V_s_rad * md.k_t_Nm_A);
+      const control::MotorConstants mc = control::motor_constants(md);
+      d.I_T_kg_m2 = mc.I_T_kg_m2;
+      d.k_m = mc.k_m;
+      d.T_m_s = mc.T_m_s;
       d.K_P = r.required(g, "gains", "K_P", 1e-9, 1e9, "");
       d.k_TP = 1;
       if (scheme == 1) {

@@ -79,12 +79,9 @@ class FwRun {
     app::write_summary(app::make_summary(cfg_.joint, opt_.lockstep, j.counters(), j.fault(),
                                          j.phase(), port_.stats(), wake_, allocations_.count()),
                        path);
-    const buslink::BridgeCounters& r = port_.rejected();
-    if (r.rejected > 0) {
-      std::fprintf(stderr,
-                   "dservo-fw: %llu frames on the bus were not classic base-format data frames "
-                   "of at most 8 bytes (not acted on)\n",
-                   static_cast<unsigned long long>(r.rejected));
+    char line[256];
+    if (buslink::describe(port_.rejected(), line, sizeof line) > 0) {
+      std::fprintf(stderr, "dservo-fw: %s\n", line);
     }
   }
 

@@ -1,5 +1,7 @@
 #include "dservo/buslink/frame_bridge.hpp"
 
+#include <cstdio>
+
 namespace dservo::buslink {
 
 namespace {
@@ -66,6 +68,31 @@ bool FrameBridge::to_protocol(const hal::CanFrame& h, protocol::Frame& out) {
       break;
   }
   return false;
+}
+
+std::size_t describe(const BridgeCounters& c, char* buf, std::size_t size) {
+  if (c.rejected == 0 || size == 0) return 0;
+  const struct {
+    const char* name;
+    uint64_t n;
+  } reasons[] = {{"extended", c.extended}, {"remote", c.remote},     {"fd", c.fd},
+                 {"error", c.error},       {"id > 0x7FF", c.bad_id}, {"longer than 8", c.too_long}};
+  int used = std::snprintf(buf, size,
+                           "%llu frames on the bus were not classic base-format data frames of at "
+                           "most 8 bytes and were not acted on (",
+                           static_cast<unsigned long long>(c.rejected));
+  const char* sep = "";
+  for (const auto& r : reasons) {
+    if (r.n == 0 || used < 0 || static_cast<std::size_t>(used) >= size) continue;
+    used += std::snprintf(buf + used, size - static_cast<std::size_t>(used), "%s%s %llu", sep,
+                          r.name, static_cast<unsigned long long>(r.n));
+    sep = ", ";
+  }
+  if (used >= 0 && static_cast<std::size_t>(used) < size) {
+    used += std::snprintf(buf + used, size - static_cast<std::size_t>(used), ")");
+  }
+  if (used < 0) return 0;
+  return static_cast<std::size_t>(used) < size ? static_cast<std::size_t>(used) : size - 1;
 }
 
 hal::Status filter_table(const CobIdList& ids, hal::CanFilterTable& out) {

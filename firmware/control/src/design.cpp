@@ -41,9 +41,10 @@ DesignResult design_gains(const MotorData& m, const DesignSpec& sp) {
   DesignResult r;
   Design& d = r.design;
   d.scheme = sp.scheme;
-  d.I_T_kg_m2 = m.I_m_kg_m2 + m.b_avg_kg_m2 / (k_r * k_r);
-  d.k_m = m.G_v / m.k_v_V_s_rad;
-  d.T_m_s = m.R_a_ohm * d.I_T_kg_m2 / (m.k_v_V_s_rad * m.k_t_Nm_A);
+  const MotorConstants mc = motor_constants(m);
+  d.I_T_kg_m2 = mc.I_T_kg_m2;
+  d.k_m = mc.k_m;
+  d.T_m_s = mc.T_m_s;
   d.k_TP = sp.k_TP;
 
   const bool has_wn = sp.omega_n_rad_s != 0;

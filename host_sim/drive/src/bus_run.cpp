@@ -168,12 +168,9 @@ class BusRun {
                  static_cast<double>(cycles) * cfg_.period_s, summary_.wall_time_s,
                  static_cast<unsigned long long>(summary_.bus_frames),
                  summary_.interrupted ? " (stopped by signal)" : "");
-    const buslink::BridgeCounters& r = port_.rejected();
-    if (r.rejected > 0) {
-      std::fprintf(stderr,
-                   "dservo-sim run: %llu frames on the bus were not classic base-format data "
-                   "frames of at most 8 bytes (not acted on)\n",
-                   static_cast<unsigned long long>(r.rejected));
+    char line[256];
+    if (buslink::describe(port_.rejected(), line, sizeof line) > 0) {
+      std::fprintf(stderr, "dservo-sim run: %s\n", line);
     }
   }
 

@@ -5,6 +5,7 @@
 #include <cstdint>
 
 #include "dservo/buslink/lockstep.hpp"
+#include "dservo/protocol/arith.hpp"
 #include "dservo/protocol/sdo.hpp"
 
 namespace dservo::sim {
@@ -15,16 +16,11 @@ namespace c4 = dservo::protocol::cia402;
 namespace nmt = dservo::protocol::nmt;
 namespace od = dservo::protocol::od;
 
-constexpr double kTwoPi = 6.283185307179586;
+using dp::kTwoPi;
+using dp::sat_add;
+using dp::sat_increment;
 // Below this motor speed a quick stop counts as finished (transition 12 with option 0..4).
 constexpr double kQuickStopDone_rad_s = 1.0;
-
-void bump(std::uint32_t& c) {
-  if (c != UINT32_MAX) ++c;
-}
-std::uint32_t sat_add(std::uint32_t a, std::uint32_t b) {
-  return a > UINT32_MAX - b ? UINT32_MAX : a + b;
-}
 
 }  // namespace
 
@@ -70,7 +66,7 @@ void DriveNode::send_emcy(std::uint16_t code, std::uint8_t byte3) {
   dp::Frame f;
   if (dp::emcy::encode_emcy(node_id_, e, f)) {
     push(f);
-    bump(counters_.emcy_sent);
+    sat_increment(counters_.emcy_sent);
   }
 }
 
@@ -155,7 +151,7 @@ void DriveNode::on_sync(std::uint32_t cycle, const DriveSensors& sensors) {
     const auto cfg = nmt::consumer_config_from_entry(
         static_cast<std::uint32_t>(od_value(od::index::kConsumerHeartbeatTime, 1)));
     if (nmt::heartbeat_consumer_poll(cfg, hb_rx_, now_us).timeout_edge) {
-      bump(counters_.heartbeat_timeouts);
+      sat_increment(counters_.heartbeat_timeouts);
       raise_fault(dp::emcy::code::kHeartbeat, 0);
     }
   }
@@ -204,11 +200,11 @@ void DriveNode::on_sync(std::uint32_t cycle, const DriveSensors& sensors) {
 void DriveNode::handle_nmt(const dp::Frame& f) {
   nmt::NmtRequest rq;
   if (!nmt::decode_nmt(f, rq)) {
-    bump(counters_.rejected.bad_service);
+    sat_increment(counters_.rejected.bad_service);
     return;
   }
   if (!nmt::nmt_addresses(rq.node_id, node_id_)) return;
-  bump(counters_.nmt_commands);
+  sat_increment(counters_.nmt_commands);
   const nmt::NodeState before = nmt_.state;
   const nmt::NodeEvent ev = nmt::node_apply(nmt_, rq.command);
   if (ev.reset_application) reset_application();
@@ -230,19 +226,19 @@ void DriveNode::count_e2e_reject(dp::E2EStatus s) {
   DriveRejects& r = counters_.rejected;
   switch (s) {
     case dp::E2EStatus::kInitial:
-      bump(r.e2e_initial);
+      sat_increment(r.e2e_initial);
       return;  // not a failure: the stream synchronises
     case dp::E2EStatus::kRepeated:
-      bump(r.e2e_repeated);
+      sat_increment(r.e2e_repeated);
       break;
     case dp::E2EStatus::kWrongSequence:
-      bump(r.e2e_wrong_sequence);
+      sat_increment(r.e2e_wrong_sequence);
       break;
     case dp::E2EStatus::kWrongCrc:
-      bump(r.e2e_wrong_crc);
+      sat_increment(r.e2e_wrong_crc);
       break;
     case dp::E2EStatus::kWrongLength:
-      bump(r.e2e_wrong_length);
+      sat_increment(r.e2e_wrong_length);
       break;
     default:
       return;
@@ -257,7 +253,7 @@ void DriveNode::count_e2e_reject(dp::E2EStatus s) {
 
 bool DriveNode::handle_rpdo1(const dp::Frame& f) {
   if (!nmt::pdo_allowed(nmt_.state)) {
-    bump(counters_.rejected.not_operational);
+    sat_increment(counters_.rejected.not_operational);
     return false;
   }
   dp::Command c;
@@ -268,19 +264,19 @@ bool DriveNode::handle_rpdo1(const dp::Frame& f) {
     return false;
   }
   if (r.status != dp::CodecStatus::kOk) {
-    bump(counters_.rejected.invalid_field);
+    sat_increment(counters_.rejected.invalid_field);
     return false;
   }
   const auto mode = static_cast<std::int8_t>(od_value(od::index::kModesOfOperation, 0));
   if (!dp::setpoint_matches_mode(c.kind, mode)) {
     // The whole frame is refused: a controller sending the wrong kind is misconfigured, and
     // its controlword must not enable a drive it does not understand.
-    bump(counters_.rejected.mode_mismatch);
+    sat_increment(counters_.rejected.mode_mismatch);
     return false;
   }
   command_ = c;
   fresh_command_ = true;
-  bump(counters_.commands_accepted);
+  sat_increment(counters_.commands_accepted);
   return true;
 }
 
@@ -298,19 +294,19 @@ bool DriveNode::on_frame(const dp::Frame& f, std::uint32_t cycle) {
   }
   if (f.id == dp::cob_id(dp::FunctionCode::kSdoRx, node_id_)) {
     if (!nmt::sdo_allowed(nmt_.state)) return false;
-    bump(counters_.sdo_requests);
+    sat_increment(counters_.sdo_requests);
     dp::Frame resp;
     if (dp::sdo::serve(node_id_, od_, f, resp)) {
       push(resp);
     } else {
-      bump(counters_.rejected.bad_service);
+      sat_increment(counters_.rejected.bad_service);
     }
     return false;
   }
   if (f.id == dp::cob_id(dp::FunctionCode::kHeartbeat, controller_id_)) {
     nmt::Heartbeat hb;
     if (!nmt::decode_heartbeat(f, hb)) {
-      bump(counters_.rejected.bad_service);
+      sat_increment(counters_.rejected.bad_service);
       return false;
     }
     const auto cfg = nmt::consumer_config_from_entry(
@@ -347,7 +343,7 @@ double DriveNode::end_cycle(std::uint32_t cycle) {
     } else {
       dp::e2e_check_no_data(rpdo_rx_);
       if (stale_run_ != UINT32_MAX) ++stale_run_;
-      bump(counters_.stale_cycles);
+      sat_increment(counters_.stale_cycles);
       if (stale_run_ >= config_.rpdo_timeout_cycles && !rpdo_timeout_active_ &&
           sm_.state == c4::State::kOperationEnabled) {
         rpdo_timeout_active_ = true;
@@ -374,7 +370,7 @@ double DriveNode::end_cycle(std::uint32_t cycle) {
       static_cast<std::int16_t>(od_value(od::index::kQuickStopOptionCode, 0));
   const c4::StepResult step = c4::drive_step(dcfg, sm_, in);
   if (step.transition == 13) {
-    bump(counters_.faults);
+    sat_increment(counters_.faults);
     error_code_ = pending_fault_code_;
   }
   if (sm_.state == c4::State::kFaultReactionActive || sm_.state == c4::State::kFault) {
@@ -400,7 +396,7 @@ double DriveNode::end_cycle(std::uint32_t cycle) {
     if (std::fabs(v) > limit_V) {
       v = std::copysign(limit_V, v);
       limited_ = true;
-      bump(counters_.voltage_clamped_cycles);
+      sat_increment(counters_.voltage_clamped_cycles);
     }
   }
   v_c_V_ = v;

@@ -48,13 +48,18 @@ void SimCore::take_outputs(DriveNode& d, Frames& into) {
   d.clear_outputs();
 }
 
-const SimCore::Frames& SimCore::boot() {
+template <class F>
+const SimCore::Frames& SimCore::each_drive(F&& f) {
   out_.clear();
   for (DriveNode& d : drives_) {
-    d.boot();
+    f(d);
     take_outputs(d, out_);
   }
   return out_;
+}
+
+const SimCore::Frames& SimCore::boot() {
+  return each_drive([](DriveNode& d) { d.boot(); });
 }
 
 const SimCore::Frames& SimCore::announce() {
@@ -163,12 +168,7 @@ const SimCore::CycleEnd& SimCore::end_cycle() {
 }
 
 const SimCore::Frames& SimCore::shut_down() {
-  out_.clear();
-  for (DriveNode& d : drives_) {
-    d.shut_down();
-    take_outputs(d, out_);
-  }
-  return out_;
+  return each_drive([](DriveNode& d) { d.shut_down(); });
 }
 
 }  // namespace dservo::sim

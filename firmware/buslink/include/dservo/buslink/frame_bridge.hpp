@@ -6,6 +6,7 @@
 // buslink is pure and does not know the HAL.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 
 #include "dservo/buslink/filters.hpp"
@@ -37,6 +38,11 @@ struct BridgeCounters {
   uint64_t rejected = 0;  // all of the below
   uint64_t extended = 0, remote = 0, fd = 0, error = 0, bad_id = 0, too_long = 0;
 };
+
+// The end-of-run line about the frames the rule rejected, e.g. "3 frames on the bus were not
+// protocol frames and were not acted on (extended 2, remote 1)", into buf; its length, 0 (and
+// nothing written) when none were rejected.
+std::size_t describe(const BridgeCounters& c, char* buf, std::size_t size);
 
 // to_protocol with counting: one per receiving endpoint.
 class FrameBridge {

@@ -33,6 +33,17 @@ struct MotorData {
   double G_v = 1;             // amplifier voltage gain
 };
 
+// Section 3: the motor as the loops see it. I_T = I_m + b_avg / k_r^2 (the average link
+// inertia seen through the gear; k_r squared, so its sign does not matter), k_m = G_v / k_v,
+// T_m = R_a I_T / (k_v k_t). No checks: design_gains checks the data first.
+struct MotorConstants {
+  double I_T_kg_m2 = 0, k_m = 0, T_m_s = 0;
+};
+constexpr MotorConstants motor_constants(const MotorData& m) {
+  const double I_T = m.I_m_kg_m2 + m.b_avg_kg_m2 / (m.k_r * m.k_r);
+  return MotorConstants{I_T, m.G_v / m.k_v_V_s_rad, m.R_a_ohm * I_T / (m.k_v_V_s_rad * m.k_t_Nm_A)};
+}
+
 struct DesignSpec {
   Scheme scheme = Scheme::kPositionVelocity;
   double omega_n_rad_s = 0;  // 0 = not given (scheme 1 may give zeta instead)

@@ -87,6 +87,9 @@ class SimCore {
  private:
   std::uint32_t cycle32() const { return static_cast<std::uint32_t>(cycle_); }
   void take_outputs(DriveNode& d, Frames& into);
+  // f(drive) for every drive, their frames in drive order.
+  template <class F>
+  const Frames& each_drive(F&& f);
   void deliver(std::size_t k, const protocol::Frame& f);
   void deliver_or_hold(std::size_t k, const protocol::Frame& f);
 
