@@ -24,7 +24,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
 endif()
 
-# Strict warnings for every target of the project (DESIGN.md, convention 11).
+# Strict warnings for every target of the project (README.md, "Architecture", "Layers").
 add_library(dservo_warnings INTERFACE)
 target_compile_options(dservo_warnings INTERFACE
   -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wsign-conversion -Wdouble-promotion

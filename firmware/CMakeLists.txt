@@ -1,4 +1,5 @@
-# Each part of the firmware is its own library; see DESIGN.md for the layering.
+# Each part of the firmware is its own library; the layering (which part may include which) is
+# in README.md, "Architecture", "Layers".
 foreach(part control trajectory protocol buslink joint app)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
     if(DSERVO_CONTROL_ONLY AND NOT part MATCHES "^(control|trajectory)$")

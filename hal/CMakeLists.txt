@@ -1,4 +1,4 @@
-# Hardware abstraction layer (DESIGN.md): interfaces in dservo_hal_core, one library per backend,
+# Hardware abstraction layer (hal/README.md): interfaces in dservo_hal_core, one library per backend,
 # and dservo_hal = interfaces + the open_bus() factory over all backends. POSIX/Linux leaves only
 # under posix/, socketcan/, loopback/ (they build for any Linux target, x86 or ARM).
 

@@ -56,7 +56,8 @@ foreach(v DSERVO_ARM_NONE_EABI_GXX DSERVO_QEMU_SYSTEM_ARM DSERVO_AARCH64_GXX DSE
   endif()
 endforeach()
 foreach(t aarch64-linux-gnu arm-linux-gnueabihf)
-  if(NOT EXISTS ${PROJECT_SOURCE_DIR}/build/board-libs/${t}/usr/lib/${t}/libyaml-cpp.a)
+  if(NOT EXISTS ${PROJECT_SOURCE_DIR}/build/board-libs/${t}/usr/lib/${t}/libyaml-cpp.a OR
+     NOT EXISTS ${PROJECT_SOURCE_DIR}/build/board-libs/${t}/usr/include/nlohmann/json.hpp)
     list(APPEND _cross_missing "build/board-libs/${t} (toolchain/board-libs.sh)")
   endif()
 endforeach()

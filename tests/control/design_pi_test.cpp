@@ -32,7 +32,7 @@ TEST(Design, MotorConstantsFollowSection3) {
   EXPECT_DOUBLE_EQ(r.design.T_m_s, 10.0 * 0.015 / (2.0 * 2.0));
 }
 
-// Cases A and B of the textbook's scheme-2 controller (reference/models.md): with unit
+// Cases A and B of the textbook's scheme-2 controller (README.md, "Scenarios"): with unit
 // transducer constants on motor-side quantities, (15)-(16) give K_V = 10, K_P = 5 and
 // K_V = 32, K_P = 6.25.
 TEST(Design, Scheme2GainsReproduceTheTextbookCasesAAndB) {

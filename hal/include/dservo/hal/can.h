@@ -1,4 +1,4 @@
-// The CAN bus interface of dservo, shaped like Zephyr's can.h (DESIGN.md, convention 6): a
+// The CAN bus interface of dservo, shaped like Zephyr's can.h (hal/README.md): a
 // frame struct with flags, a fixed-size acceptance filter table, a bus-state enum, error
 // counters, explicit timeouts and status returns.
 //

@@ -1,5 +1,5 @@
 // Status codes of the hardware abstraction layer. Every call on the loop path returns one of
-// these instead of throwing (DESIGN.md, convention 6).
+// these instead of throwing (hal/README.md).
 #pragma once
 
 #include <cstdint>

@@ -1,6 +1,6 @@
 // One joint's complete control law: the configured scheme, the linear feedforward (27)-(29),
 // the state variable filter (Fig. 7) and the model-based disturbance feedforward, composed.
-// Config / State / apply (DESIGN.md convention 1): the caller owns the state; nothing here
+// Config / State / apply (README.md, "Architecture"): the caller owns the state; nothing here
 // allocates, throws or keeps globals.
 //
 // Per sample:
