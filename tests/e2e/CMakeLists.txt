@@ -3,3 +3,12 @@ dservo_add_test(e2e_tests integration SOURCES run_e2e_test.cpp LIBS nlohmann_jso
 target_compile_definitions(e2e_tests PRIVATE DSERVO_TOOL="$<TARGET_FILE:dservo>" DSERVO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_include_directories(e2e_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
 add_dependencies(e2e_tests dservo)
+
+# tools/lockstep_outputs.py on this build: two recordings agree, a changed one does not.
+find_package(Python3 COMPONENTS Interpreter REQUIRED)
+add_test(NAME LockstepOutputsOfTwoRunsAgreeAndAChangeIsReported
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/lockstep_outputs_check.py
+                 ${CMAKE_BINARY_DIR} ${CMAKE_SOURCE_DIR}
+                 ${CMAKE_CURRENT_BINARY_DIR}/lockstep-outputs)
+set_tests_properties(LockstepOutputsOfTwoRunsAgreeAndAChangeIsReported PROPERTIES
+                     LABELS integration TIMEOUT 600)
