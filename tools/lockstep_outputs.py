@@ -15,6 +15,10 @@ timing. `record` runs, with the programs of one build folder:
     drive's RESULT line;
   - dservo-sim run against the stand-in controller (the two-link arm's joint 1, 3 s):
     telemetry, summary, candump log and the controller's RESULT line.
+`record` runs a lockstep run again (up to 3 times) when cycles ended at the simulator's
+wall-clock deadline instead of on every joint's command (a machine too loaded to schedule the
+processes within 200 ms): such a run depends on the load. `compare` reports it as an error.
+
 `compare` says for every output whether the two recordings agree:
   - CSV files (telemetry, planned tables) byte for byte; RESULT lines word for word;
   - summaries as JSON values, apart from the wall-clock fields (start_wait_s, wall_time_s,
@@ -73,6 +77,19 @@ def stop(p):
             p.wait()
 
 
+def missed_cycles(summary_path):
+    """Cycles of a lockstep run that ended at the simulator's wall-clock deadline instead of on
+    every joint's RPDO1: such a run depended on the machine's load and is not a reference."""
+    try:
+        with open(summary_path) as f:
+            return sum(j.get("missed_cycles", 0) for j in json.load(f).get("joints", []))
+    except (OSError, ValueError):
+        return 0
+
+
+ATTEMPTS = 3  # a run that missed cycles (an overloaded machine) is run again
+
+
 def record_scenarios(build, out, prefix, names):
     scen_dir = os.path.join(ROOT, "host_sim", "scenarios")
     files = sorted(f for f in os.listdir(scen_dir) if f.endswith(".yaml"))
@@ -81,15 +98,20 @@ def record_scenarios(build, out, prefix, names):
     for i, f in enumerate(files):
         name = f[:-5]
         dest = os.path.join(out, "scenarios", name)
-        bus = f"loopback:{prefix}-{i}"
-        t0 = time.time()
-        r = subprocess.run([program(build, "tools/dservo/dservo"), "run", os.path.join(scen_dir, f),
-                            "--mode", "lockstep", "--bus", bus, "--no-plot", "--quiet",
-                            "--out", dest], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                           text=True)
-        print(f"  {name}: exit {r.returncode} in {time.time() - t0:.1f} s", flush=True)
-        if r.returncode != 0:
-            sys.exit(f"lockstep_outputs: dservo run {f} failed:\n{r.stdout}")
+        for attempt in range(1, ATTEMPTS + 1):
+            bus = f"loopback:{prefix}-{i}"
+            t0 = time.time()
+            r = subprocess.run([program(build, "tools/dservo/dservo"), "run",
+                                os.path.join(scen_dir, f), "--mode", "lockstep", "--bus", bus,
+                                "--no-plot", "--quiet", "--out", dest],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            missed = missed_cycles(os.path.join(dest, "sim-summary.json"))
+            print(f"  {name}: exit {r.returncode} in {time.time() - t0:.1f} s"
+                  + (f", {missed} cycles missed at the deadline" if missed else ""), flush=True)
+            if r.returncode != 0:
+                sys.exit(f"lockstep_outputs: dservo run {f} failed:\n{r.stdout}")
+            if missed == 0:
+                break
 
 
 def record_fw_standin(build, out, prefix, scalar):
@@ -128,7 +150,16 @@ def record_fw_standin(build, out, prefix, scalar):
 def record_sim_standin(build, out, prefix):
     dest = os.path.join(out, "standin", "sim-vs-controller")
     os.makedirs(dest, exist_ok=True)
-    name = f"{prefix}-sim"
+    for attempt in range(1, ATTEMPTS + 1):
+        run_sim_standin(build, dest, f"{prefix}-sim")
+        missed = missed_cycles(os.path.join(dest, "sim-summary.json"))
+        if missed == 0:
+            break
+        print(f"  stand-in controller: {missed} cycles missed at the deadline", flush=True)
+    print("  stand-in controller: done", flush=True)
+
+
+def run_sim_standin(build, dest, name):
     broker = start_broker(build, name, dest)
     bus = f"loopback:{name}?wait_ms=5000"
     try:
@@ -149,7 +180,6 @@ def record_sim_standin(build, out, prefix):
                      + dest + ")")
     finally:
         stop(broker)
-    print("  stand-in controller: done", flush=True)
 
 
 def record(args):
@@ -279,6 +309,13 @@ def compare(args):
             return 2
     files = [set(outputs(d)) for d in dirs]
     diffs, same = [], 0
+    for d, fs in zip(dirs, files):
+        for rel in sorted(fs):
+            if os.path.basename(rel) == "sim-summary.json":
+                n = missed_cycles(os.path.join(d, rel))
+                if n:
+                    diffs.append(f"{rel}: {n} cycles in {d} ended at the wall-clock deadline "
+                                 f"(an overloaded machine): not a reference, record it again")
     for rel in sorted(files[0] ^ files[1]):
         diffs.append(f"{rel}: only in {dirs[0] if rel in files[0] else dirs[1]}")
     for rel in sorted(files[0] & files[1]):
