@@ -2,14 +2,16 @@
 # (integration).
 find_package(nlohmann_json 3 REQUIRED)
 dservo_add_test(dservo_drive_tests unit
-  SOURCES drive_node_test.cpp locked_joints_test.cpp run_outputs_test.cpp alloc_counter.cpp
-  LIBS dservo_sim_drive dservo_sim_bus dservo_sim nlohmann_json::nlohmann_json)
+  SOURCES drive_node_test.cpp locked_joints_test.cpp run_outputs_test.cpp sim_core_test.cpp
+  LIBS dservo_sim_drive dservo_sim_core dservo_sim_bus dservo_sim dservo_alloc_count
+       nlohmann_json::nlohmann_json)
 target_compile_definitions(dservo_drive_tests PRIVATE
   DSERVO_SIM_MODELS_DIR="${DSERVO_SIM_MODELS_DIR}")
 
 # A stand-in joint controller (master side of the protocol) and the process tests.
 add_executable(standin_controller standin_controller.cpp)
-target_link_libraries(standin_controller PRIVATE dservo_protocol dservo_hal dservo_warnings)
+target_link_libraries(standin_controller PRIVATE dservo_protocol dservo_buslink_hal dservo_hal
+                      dservo_warnings)
 
 dservo_add_test(dservo_drive_integration_tests integration
   SOURCES run_process_test.cpp
@@ -20,4 +22,5 @@ target_compile_definitions(dservo_drive_integration_tests PRIVATE
   DSERVO_SIM_EXE="$<TARGET_FILE:dservo-sim>"
   STANDIN_CONTROLLER_EXE="$<TARGET_FILE:standin_controller>"
   DSERVO_SIM_MODELS_DIR="${DSERVO_SIM_MODELS_DIR}")
+target_include_directories(dservo_drive_integration_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 add_dependencies(dservo_drive_integration_tests dservo-canbus dservo-sim standin_controller)
