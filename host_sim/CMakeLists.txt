@@ -14,14 +14,14 @@ set(dservo_sim_sources
 
 add_library(dservo_sim STATIC ${dservo_sim_sources})
 target_include_directories(dservo_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(dservo_sim PUBLIC Eigen3::Eigen PRIVATE yaml-cpp dservo_warnings)
+target_link_libraries(dservo_sim PUBLIC Eigen3::Eigen PRIVATE yaml-cpp dservo_input dservo_warnings)
 
 # The same library built with EIGEN_RUNTIME_NO_MALLOC, for the test that the step allocates
 # nothing (the macro must be the same in every translation unit that instantiates Eigen).
 add_library(dservo_sim_nomalloc STATIC EXCLUDE_FROM_ALL ${dservo_sim_sources})
 target_include_directories(dservo_sim_nomalloc PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_compile_definitions(dservo_sim_nomalloc PUBLIC EIGEN_RUNTIME_NO_MALLOC)
-target_link_libraries(dservo_sim_nomalloc PUBLIC Eigen3::Eigen PRIVATE yaml-cpp dservo_warnings)
+target_link_libraries(dservo_sim_nomalloc PUBLIC Eigen3::Eigen PRIVATE yaml-cpp dservo_input dservo_warnings)
 
 # Directory of the shipped model files, for tests and tools.
 set(DSERVO_SIM_MODELS_DIR ${CMAKE_CURRENT_SOURCE_DIR}/models CACHE INTERNAL "")

@@ -25,7 +25,7 @@ function(dservo_add_test name label)
                        DISCOVERY_TIMEOUT 60)
 endfunction()
 
-set(DSERVO_TEST_DIRS "support;control;trajectory;tools;closed_loop;e2e;sim;protocol;hal;joint;integration;drive;vm;bench"
+set(DSERVO_TEST_DIRS "support;control;trajectory;tools;closed_loop;e2e;sim;protocol;hal;joint;integration;drive;vm;bench;fuzz"
     CACHE STRING "Test folders to build (all by default)")
 foreach(dir ${DSERVO_TEST_DIRS})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)

@@ -26,6 +26,23 @@ tests/vm/vcan-vm.sh --setup
 echo "== host tests: all tiers (unit, sim, integration, vm)"
 ctest --preset release -j"$jobs"
 
+# The same tiers under AddressSanitizer + UndefinedBehaviorSanitizer (asan preset: every
+# finding aborts the test), then each fuzz harness for a bounded time (fuzz preset, clang +
+# libFuzzer; DSERVO_FUZZ_SECONDS per harness, 20 by default). Each step prints its time.
+echo "== asan preset: tiers unit, sim, integration under ASan + UBSan"
+t0=$SECONDS
+cmake --preset asan >/dev/null
+cmake --build --preset asan -j"$jobs"
+ctest --preset asan -j"$jobs" -L '^(unit|sim|integration)$'
+echo "asan build and tiers: $((SECONDS - t0)) s"
+
+echo "== fuzz tier: every harness ${DSERVO_FUZZ_SECONDS:-20} s (tests/fuzz/README.md)"
+t0=$SECONDS
+cmake --preset fuzz -DDSERVO_FUZZ_SECONDS="${DSERVO_FUZZ_SECONDS:-20}" >/dev/null
+cmake --build --preset fuzz -j"$jobs"
+ctest --preset fuzz -j"$jobs"
+echo "fuzz build and short runs: $((SECONDS - t0)) s"
+
 for b in "${boards[@]}"; do
   echo "== $b board build: dservo-fw, hal and the board's unit tests under qemu-user"
   cmake --preset "$b" >/dev/null

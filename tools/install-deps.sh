@@ -12,6 +12,7 @@ host_pkgs=(
   libeigen3-dev libyaml-cpp-dev libcli11-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev liborocos-kdl-dev
   can-utils iproute2 python3 python3-matplotlib valgrind rt-tests
+  clang libclang-rt-14-dev llvm
 )
 board_pkgs=(
   gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib qemu-system-arm

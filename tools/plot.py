@@ -1,24 +1,58 @@
 #!/usr/bin/env python3
-"""Plot of a dservo run: q_d, q and the tracking error e per joint (telemetry.csv)."""
+"""Plot of a dservo run: q_d, q and the tracking error e per joint (telemetry.csv).
+
+Exit status: 0 drawn; 2 the telemetry file is missing, empty or malformed (the message names
+the file, the line and the column); 3 matplotlib is not installed. No traceback for either.
+"""
 import csv
 import sys
 
-import matplotlib
+COLUMNS = ("joint", "t_s", "q_d_rad", "q_rad", "e_rad")
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+
+def fail(code, msg):
+    sys.stderr.write(f"dservo plot: {msg}\n")
+    sys.exit(code)
+
+
+def read(csv_path):
+    data = {}
+    try:
+        with open(csv_path, newline="") as f:
+            reader = csv.DictReader(f)
+            missing = [c for c in COLUMNS if c not in (reader.fieldnames or [])]
+            if missing:
+                fail(2, f"{csv_path}:1: header: missing column(s) {', '.join(missing)}")
+            for row in reader:
+                line = reader.line_num
+                try:
+                    j = int(row["joint"])
+                    vals = [float(row[c]) for c in COLUMNS[1:]]
+                except (TypeError, ValueError):
+                    fail(2, f"{csv_path}:{line}: row: not a telemetry row (joint, t_s, q_d_rad, q_rad, e_rad)")
+                d = data.setdefault(j, {"t": [], "qd": [], "q": [], "e": []})
+                d["t"].append(vals[0])
+                d["qd"].append(vals[1])
+                d["q"].append(vals[2])
+                d["e"].append(vals[3])
+    except OSError as e:
+        fail(2, f"{csv_path}: cannot read: {e.strerror}")
+    except (UnicodeDecodeError, csv.Error):
+        fail(2, f"{csv_path}: not a telemetry file (not CSV text)")
+    if not data:
+        fail(2, f"{csv_path}: no telemetry rows (the run wrote none)")
+    return data
 
 
 def main(csv_path, png_path):
-    data = {}
-    with open(csv_path, newline="") as f:
-        for row in csv.DictReader(f):
-            j = int(row["joint"])
-            d = data.setdefault(j, {"t": [], "qd": [], "q": [], "e": []})
-            d["t"].append(float(row["t_s"]))
-            d["qd"].append(float(row["q_d_rad"]))
-            d["q"].append(float(row["q_rad"]))
-            d["e"].append(float(row["e_rad"]))
+    data = read(csv_path)
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        fail(3, "matplotlib is missing for this python3: apt-get install python3-matplotlib")
     joints = sorted(data)
     fig, axes = plt.subplots(len(joints), 2, figsize=(11, 2.6 * len(joints)), squeeze=False)
     for r, j in enumerate(joints):
@@ -35,10 +69,13 @@ def main(csv_path, png_path):
     axes[-1][0].set_xlabel("t [s]")
     axes[-1][1].set_xlabel("t [s]")
     fig.tight_layout()
-    fig.savefig(png_path, dpi=110)
+    try:
+        fig.savefig(png_path, dpi=110)
+    except OSError as e:
+        fail(1, f"{png_path}: cannot write: {e.strerror}")
 
 
 if __name__ == "__main__":
     if len(sys.argv) != 3:
-        sys.exit("usage: plot.py telemetry.csv out.png")
+        fail(2, "usage: plot.py telemetry.csv out.png")
     main(sys.argv[1], sys.argv[2])

@@ -8,6 +8,7 @@
 #include <sstream>
 #include <string>
 
+#include "dservo/input/input.hpp"
 #include "dservo/sim/model.hpp"
 #include "model_rules.hpp"
 
@@ -36,7 +37,8 @@ class Reader {
   [[noreturn]] void fail(const YAML::Node& at, const std::string& message) const {
     std::ostringstream s;
     s << file_;
-    if (at.IsDefined() && at.Mark().line >= 0) s << ":" << (at.Mark().line + 1);
+    // Always a line (1 where the node has none, e.g. an empty document): "FILE:LINE: ...".
+    s << ":" << (at.IsDefined() && at.Mark().line >= 0 ? at.Mark().line + 1 : 1);
     s << ": " << message;
     throw ModelError(s.str());
   }
@@ -409,23 +411,24 @@ ArmModel load_model_string(const std::string& yaml_text, const std::string& name
     throw ModelError(name_for_errors + ":" + std::to_string(e.mark.line + 1) +
                      ": YAML syntax error: " + e.msg);
   }
-  ArmModel m = Reader(name_for_errors).model(root);
-  validate_model(m);  // the same rules once more, on the values as stored
-  return m;
+  const input::KeyProblem kp = input::key_problem(root);
+  if (kp.found) {
+    throw ModelError(name_for_errors + ":" + std::to_string(kp.line) + ": " + kp.field + ": " +
+                     kp.what);
+  }
+  try {
+    ArmModel m = Reader(name_for_errors).model(root);
+    validate_model(m);  // the same rules once more, on the values as stored
+    return m;
+  } catch (const YAML::Exception& e) {  // the contract: ModelError and nothing else
+    throw ModelError(name_for_errors + ":" + std::to_string(e.mark.line + 1) + ": " + e.msg);
+  }
 }
 
 ArmModel load_model_file(const std::string& path) {
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::BadFile&) {
-    throw ModelError(path + ": cannot open the model file");
-  } catch (const YAML::ParserException& e) {
-    throw ModelError(path + ":" + std::to_string(e.mark.line + 1) +
-                     ": YAML syntax error: " + e.msg);
-  }
-  ArmModel m = Reader(path).model(root);
-  validate_model(m);
+  const input::TextFile f = input::read_text_file(path, "model file");
+  if (!f.ok) throw ModelError(f.error);
+  ArmModel m = load_model_string(f.text, path);
   return m;
 }
 

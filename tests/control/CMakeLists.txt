@@ -5,4 +5,5 @@ target_link_libraries(dservo_test_support INTERFACE dservo_control dservo_trajec
 
 dservo_add_test(control_tests unit
   SOURCES schemes_test.cpp feedforward_test.cpp svf_test.cpp fixed_test.cpp design_pi_test.cpp
+          config_limits_test.cpp
   LIBS dservo_test_support)

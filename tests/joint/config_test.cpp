@@ -121,3 +121,102 @@ TEST(DisturbanceTable, RefusesEachKindOfBadInputNamingTheLine) {
 
 }  // namespace
 }  // namespace dservo::app
+
+namespace dservo::app {
+namespace {
+
+TEST(FwConfigInput, DuplicateKeyIsAnErrorNamingBothLines) {
+  const std::string e = error_of(std::string("joint: 2\n") + kGood);
+  EXPECT_EQ(e, "j.yaml:2: joint: duplicate key (first given on line 1)") << e;
+  std::string t = kGood;
+  t.replace(t.find("  q0_rad: 0\n"), 11, "  q0_rad: 0\n  q0_rad: 0.2\n");
+  EXPECT_NE(error_of(t).find("j.yaml:10: trajectory.q0_rad: duplicate key (first given on line 9)"),
+            std::string::npos)
+      << error_of(t);
+}
+
+TEST(FwConfigInput, ComplexKeyAndWrongTypesAreNamedNotYamlCppErrors) {
+  EXPECT_NE(error_of(std::string(kGood) + "? [a]\n: 1\n").find("j.yaml:12: (key): a key must be a plain name"),
+            std::string::npos)
+      << error_of(std::string(kGood) + "? [a]\n: 1\n");
+  std::string t = kGood;
+  t.replace(t.find("type: quintic"), 13, "type: [quintic]");
+  EXPECT_NE(error_of(t).find("j.yaml:8: trajectory.type: '[...] (a list)' is not one of"),
+            std::string::npos)
+      << error_of(t);
+  t = kGood;
+  t.replace(t.find("k_r: 100"), 8, "k_r: {a: 1}");
+  EXPECT_NE(error_of(t).find("motor.k_r: '{...} (a mapping)' is not a number"), std::string::npos)
+      << error_of(t);
+}
+
+TEST(FwConfigInput, DirectoryGivenAsConfigurationIsNamed) {
+  AppConfig c;
+  const ConfigResult r = load_config(::testing::TempDir(), c);
+  ASSERT_FALSE(r.ok);
+  EXPECT_NE(r.error.find("is a directory, not a configuration file"), std::string::npos) << r.error;
+  const ConfigResult m = load_config(::testing::TempDir() + "/no-such-config.yaml", c);
+  EXPECT_NE(m.error.find("no-such-config.yaml: cannot open the configuration file: no such file"),
+            std::string::npos)
+      << m.error;
+}
+
+TEST(FwConfigInput, BinaryFeedforwardTableIsQuotedShortAndPrintable) {
+  std::string bin;
+  for (int i = 0; i < 300; ++i) bin += static_cast<char>((i * 37 + 11) & 0xFF);
+  std::vector<double> d;
+  const ConfigResult r = parse_disturbance_table(bin, "d.csv", 0.001, d);
+  ASSERT_FALSE(r.ok);
+  EXPECT_LT(r.error.size(), 160u) << r.error;
+  for (char ch : r.error) {
+    const auto u = static_cast<unsigned char>(ch);
+    EXPECT_TRUE(u >= 0x20 && u < 0x7F) << "byte 0x" << std::hex << int(u) << " in " << r.error;
+  }
+  EXPECT_EQ(r.error.rfind("d.csv:", 0), 0u) << r.error;
+}
+
+// The configuration of the issue: scheme 1, T_P = 1 us at 0.1 s, fixed point. Its feedforward
+// lag coefficient used to come out near 7e53 and overflow QGain's conversion (UB under UBSan);
+// now it is 1 - exp(-1e5) and the joint initialises with the fixed-point set.
+TEST(FwConfigInput, SchemeOneWithTinyTpInFixedPointIsAcceptedWithoutOverflow) {
+  const std::string t = R"(joint: 1
+period_s: 0.1
+motor: {R_a_ohm: 10, k_t_Nm_A: 2, k_v_V_s_rad: 2, I_m_kg_m2: 0.01, k_r: 100, b_avg_kg_m2: 50}
+scheme: 1
+gains: {K_P: 1, T_P_s: 1e-6}
+scalar: fixed
+limits: {q_min_rad: -1, q_max_rad: 1, qdot_max_rad_s: 5, v_max_V: 30}
+trajectory: {type: quintic, q0_rad: 0, q1_rad: 0.5, duration_s: 1}
+)";
+  AppConfig c;
+  const ConfigResult r = parse_config(t, "j.yaml", c);
+  ASSERT_TRUE(r.ok) << r.error;
+  const auto sc = control::make_servo_config<control::FixedScalars>(c.joint.design, c.joint.servo);
+  ASSERT_TRUE(sc.ok());
+  EXPECT_LE(sc.config.ff.lag_alpha.to_double(), 1.0);
+  EXPECT_GT(sc.config.ff.lag_alpha.to_double(), 0.99);
+}
+
+// parse_config checks with the configured scalar set: a scheme-3 configuration whose
+// feedforward c2 = (1 + k_m K_A)/(k_m K_P K_V K_A) is about 1e37 is fine in double and beyond
+// what the float set represents.
+TEST(FwConfigInput, ValidatorIsTheConfiguredScalarSets) {
+  const std::string t = R"(joint: 1
+motor: {R_a_ohm: 10, k_t_Nm_A: 2, k_v_V_s_rad: 1e4, I_m_kg_m2: 0.01, k_r: 100, G_v: 1e-6}
+scheme: 3
+gains: {K_P: 1e-9, K_V: 1e-9, K_A: 1e-9}
+filter: {omega_nf_rad_s: 100}
+limits: {q_min_rad: -1, q_max_rad: 1, qdot_max_rad_s: 5, v_max_V: 30}
+trajectory: {type: quintic, q0_rad: 0, q1_rad: 0.5, duration_s: 1}
+)";
+  AppConfig c;
+  EXPECT_TRUE(parse_config(t + "scalar: double\n", "j.yaml", c).ok);
+  const ConfigResult f = parse_config(t + "scalar: float\n", "j.yaml", c);
+  ASSERT_FALSE(f.ok);
+  EXPECT_NE(f.error.find("feedforward c2: refused by the joint application with scalar: float"),
+            std::string::npos)
+      << f.error;
+}
+
+}  // namespace
+}  // namespace dservo::app

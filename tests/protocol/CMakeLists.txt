@@ -9,6 +9,7 @@ dservo_add_test(dservo_protocol_tests unit
     bus_load_test.cpp
     dbc_test.cpp
     scenario_test.cpp
+    round_trip_test.cpp
   LIBS dservo_protocol)
 target_compile_definitions(dservo_protocol_tests PRIVATE
   DSERVO_PROTOCOL_DBC_PATH="${PROJECT_SOURCE_DIR}/firmware/protocol/dservo.dbc")

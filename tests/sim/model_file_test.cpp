@@ -154,7 +154,8 @@ TEST(ModelFile, YamlSyntaxErrorNamesTheLine) {
 }
 
 TEST(ModelFile, MissingFileIsReported) {
-  EXPECT_EQ(error_of("/nonexistent/arm.yaml"), "/nonexistent/arm.yaml: cannot open the model file");
+  EXPECT_EQ(error_of("/nonexistent/arm.yaml"),
+            "/nonexistent/arm.yaml: cannot open the model file: no such file");
 }
 
 TEST(ModelFile, ModelBuiltInCodeIsValidatedByTheSameRules) {
@@ -167,6 +168,44 @@ TEST(ModelFile, ModelBuiltInCodeIsValidatedByTheSameRules) {
   } catch (const ModelError& e) {
     EXPECT_STREQ(e.what(), "code: joints[1].drive.I_max_A = 0: must be in (0, 100000]");
   }
+}
+
+}  // namespace
+}  // namespace dservo::sim
+
+namespace dservo::sim {
+namespace {
+
+std::string string_error_of(const std::string& text) {
+  try {
+    (void)load_model_string(text, "m.yaml");
+  } catch (const ModelError& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    return std::string("foreign exception: ") + e.what();
+  }
+  return "(no error)";
+}
+
+TEST(ModelFileInput, DirectoryAndMissingFileAreNamed) {
+  const std::string dir = ::testing::TempDir();
+  EXPECT_NE(error_of(dir).find(dir + ": is a directory, not a model file"), std::string::npos)
+      << error_of(dir);
+  EXPECT_NE(error_of(dir + "/none.yaml").find("none.yaml: cannot open the model file: no such file"),
+            std::string::npos);
+  const std::string long_name = dir + "/" + std::string(5000, 'm') + ".yaml";
+  EXPECT_NE(error_of(long_name).find("File name too long"), std::string::npos) << error_of(long_name);
+}
+
+TEST(ModelFileInput, DuplicateAndComplexKeysAreRefusedWithTheirLine) {
+  const std::string text = read_text(test::model_path("textbook-2link.yaml"));
+  const std::string dup = "name: first\n" + text;
+  const std::string e = string_error_of(dup);
+  EXPECT_NE(e.find("m.yaml:"), std::string::npos) << e;
+  EXPECT_NE(e.find(": name: duplicate key (first given on line 1)"), std::string::npos) << e;
+  const std::string cx = string_error_of(text + "? [a, b]\n: 1\n");
+  EXPECT_NE(cx.find("(key): a key must be a plain name"), std::string::npos) << cx;
+  EXPECT_EQ(cx.find("foreign exception"), std::string::npos) << cx;
 }
 
 }  // namespace

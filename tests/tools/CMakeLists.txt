@@ -7,3 +7,9 @@ dservo_add_test(plan_tool_tests unit SOURCES plan_cli_test.cpp LIBS dservo_sim d
 target_compile_definitions(plan_tool_tests PRIVATE DSERVO_TOOL="$<TARGET_FILE:dservo>"
                                                    DSERVO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 add_dependencies(plan_tool_tests dservo)
+dservo_add_test(scenario_reader_tests unit SOURCES scenario_test.cpp LIBS dservo_scenario)
+target_compile_definitions(scenario_reader_tests PRIVATE DSERVO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+dservo_add_test(plot_tool_tests unit SOURCES plot_cli_test.cpp)
+target_include_directories(plot_tool_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
+target_compile_definitions(plot_tool_tests PRIVATE DSERVO_TOOL="$<TARGET_FILE:dservo>")
+add_dependencies(plot_tool_tests dservo)

@@ -84,6 +84,48 @@ TEST(DesignTool, BadOrMissingInputNamesTheFlagAndRangeWithStatus2) {
   }
 }
 
+TEST(DesignTool, NonFiniteOrUnrealisableDesignIsAnError) {
+  struct Case {
+    std::string args, message;
+  };
+  const Case cases[] = {
+      {"--scheme 2 " + kDrive + "--wn 1e300 --zeta 0.5",
+       "--wn = 1e+300: outside [0, 10000], the range the firmware's configuration takes"},
+      {"--scheme 2 --Ra 10 --kt 2 --kv 2 --Im 0.01 --kr 100 --b-avg 1e308 --wn 5 --zeta 0.5",
+       "--b-avg = 1e+308: outside [0, 1e+06]"},
+      {"--scheme 2 --Ra 10 --kt 2 --kv 2 --Im 0.01 --kr 1e308 --b-avg 50 --wn 5 --zeta 0.5",
+       "--kr = 1e+308: outside |value| in [0.001, 10000]"},
+      // Every input inside its range, and still T_m = R_a I_T/(k_v k_t) = 1e21 s.
+      {"--scheme 2 --Ra 1e6 --kt 1e-6 --kv 1e-6 --Im 1e3 --kr 100 --b-avg 0 --wn 5 --zeta 0.5",
+       "result T_m_s = 1e+21: the design is not realisable: the result is outside [1e-06, 100]"},
+      // K_V = 2 zeta omega_n/k_m with k_m = G_v/k_v = 1e-10: 1e11, beyond 1e9.
+      {"--scheme 2 --Ra 10 --kt 2 --kv 1e4 --Gv 1e-6 --Im 0.01 --kr 100 --b-avg 50 --wn 100 --zeta 0.5",
+       "the design is not realisable"},
+  };
+  for (const Case& c : cases) {
+    const ToolRun r = run(c.args);
+    EXPECT_EQ(r.status, 2) << c.args << "\n" << r.out;
+    EXPECT_NE(r.out.find(c.message), std::string::npos) << c.args << "\n" << r.out;
+    EXPECT_EQ(r.out.find("inf"), std::string::npos) << r.out;
+  }
+}
+
+TEST(DesignTool, NanFlagsSayWhatIsWrongWithTheValue) {
+  const std::pair<std::string, std::string> cases[] = {
+      {"--scheme 2 --Ra nan --kt 2 --kv 2 --Im 0.01 --kr 100 --b-avg 50 --wn 5 --zeta 0.5",
+       "--Ra = nan: must be a finite number (> 0 ohm)"},
+      {"--scheme 3 " + kDrive + "--wn 10 --zeta 0.7 --xr nan", "--xr = nan: must be a finite number"},
+      {"--scheme 1 " + kDrive + "--wn 10 --tp nan", "--tp = nan: must be a finite number"},
+      {"--scheme 2 " + kDrive + "--wn inf --zeta 0.7", "--wn = inf: must be a finite number"},
+  };
+  for (const auto& [args, msg] : cases) {
+    const ToolRun r = run(args);
+    EXPECT_EQ(r.status, 2) << args << "\n" << r.out;
+    EXPECT_NE(r.out.find(msg), std::string::npos) << r.out;
+    EXPECT_EQ(r.out.find("is required"), std::string::npos) << r.out;
+  }
+}
+
 TEST(DesignTool, TablePrintsEquationNumbers) {
   const ToolRun r = run("--scheme 2 " + kDrive + "--wn 5 --zeta 0.5");
   ASSERT_EQ(r.status, 0);

@@ -4,9 +4,11 @@
 // coupling-torque table.
 #include <cmath>
 #include <fstream>
+#include <sstream>
 
 #include <fmt/format.h>
 
+#include "config.hpp"
 #include "run.hpp"
 
 namespace dservo::tools {
@@ -19,19 +21,16 @@ void write_firmware_config(const Scenario& s, const JointSpec& j, const sim::Arm
   const TrajectorySpec& t = j.trajectory;
   // The amplifier input that saturates the amplifier's output: V_max / G_v, or the scenario's.
   const double v_max = c.v_max_V > 0 ? c.v_max_V : mj.drive.V_max_V / d.G_v;
-  if (v_max > 1000.0) {
-    throw ScenarioError(fmt::format("{}: joint {}: v_max_V = {} V: the firmware allows at most 1000 V", s.file, j.joint, v_max));
+  if (!app::range::kVoltageLimit_V.contains(v_max)) {
+    throw ScenarioError(fmt::format("{}: joint {}: v_max_V = {} V (the drive's V_max/G_v): the firmware allows [{}, {}] V; give controller.v_max_V",
+                                    s.file, j.joint, v_max, app::range::kVoltageLimit_V.lo, app::range::kVoltageLimit_V.hi));
   }
   // The bus resolution of the voltage command: 1 mV where +-32.767 V suffices, else the
   // smallest whole number of uV per LSB that covers v_max in an int16.
   const long lsb_uV = std::max(1000L, static_cast<long>(std::ceil(v_max * 1e6 / 32767.0)));
   const double k_m = d.G_v / d.k_v_V_s_rad;
-  // Speed limit: twice the move's peak speed, and at least 1 rad/s (a fault, not a clamp).
-  const double dq = std::fabs(t.q1_rad - t.q0_rad);
-  const double peak = t.type == "trapezoid" ? t.cruise_rad_s : 15.0 / 8.0 * dq / t.duration_s;
-  const double qdot_max = std::fmax(1.0, 2.0 * peak);
-  std::ofstream f(path);
-  if (!f) throw ScenarioError("cannot write " + path);
+  const double qdot_max = firmware_speed_limit_rad_s(t);
+  std::ostringstream f;
   f << fmt::format("# dservo-fw configuration of joint {}, generated from {} and {}\n", j.joint, s.file, s.model);
   f << fmt::format("joint: {}\nperiod_s: {:.17g}\n", j.joint, s.period_s);
   f << "motor:\n";
@@ -64,6 +63,20 @@ void write_firmware_config(const Scenario& s, const JointSpec& j, const sim::Arm
                    t.type, t.q0_rad, t.q1_rad, t.t0_s, t.duration_s);
   if (t.type == "trapezoid") f << fmt::format("  cruise_rad_s: {:.17g}\n", t.cruise_rad_s);
   f << "  time_base: bus\n";
+  // The firmware's own reader is the last word: a configuration it would refuse is reported
+  // here, against the scenario, before any process starts.
+  app::AppConfig parsed;
+  const app::ConfigResult r = app::parse_config(f.str(), path, parsed);
+  if (!r.ok) {
+    std::size_t index = 0;
+    while (index < s.joints.size() && s.joints[index].joint != j.joint) ++index;
+    const int line = index < s.joint_lines.size() ? s.joint_lines[index] : 1;
+    throw ScenarioError(fmt::format("{}:{}: joints[{}]: the firmware of joint {} refuses the configuration made from this scenario and {}: {}",
+                                    s.file, line, index, j.joint, s.model, r.error));
+  }
+  std::ofstream out(path);
+  out << f.str();
+  if (!out) throw ScenarioError("cannot write " + path);
 }
 
 }  // namespace dservo::tools

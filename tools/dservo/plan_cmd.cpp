@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 
 #include "commands.hpp"
+#include "config.hpp"
 #include "plan.hpp"
 #include "dservo/sim/design.hpp"
 #include "dservo/sim/dynamics.hpp"
@@ -92,6 +93,15 @@ std::vector<std::string> write_coupling_tables(const Scenario& s, const std::str
     const double t = static_cast<double>(k) * s.period_s;
     traj.at(t, q, qd, qdd);
     sim::coupling_torque_Nm(dyn, model, q, qd, qdd, b_bar, d);
+    for (std::size_t i = 0; i < s.joints.size(); ++i) {
+      // The firmware's table reader takes |d| <= 1e4 N m: a planned torque beyond it is this
+      // scenario's problem, reported here and not as a refused table at start-up.
+      const double dj = d(s.joints[i].joint - 1);
+      if (!app::range::kDisturbance_Nm.contains(dj)) {
+        throw ScenarioError(fmt::format("{}: joints[{}]: the planned coupling torque of joint {} at t = {} s is {} N m, outside the firmware's table range [{}, {}] N m",
+                                        s.file, i, s.joints[i].joint, t, dj, app::range::kDisturbance_Nm.lo, app::range::kDisturbance_Nm.hi));
+      }
+    }
     for (std::size_t i = 0; i < s.joints.size(); ++i) {
       files[i] << fmt::format("{:.6f},{:.9g}\n", t, d(s.joints[i].joint - 1));
     }

@@ -2,24 +2,43 @@
 
 #include <cmath>
 #include <filesystem>
+#include <optional>
 #include <set>
+#include <system_error>
 
 #include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
+#include "config.hpp"
+#include "dservo/input/input.hpp"
+#include "dservo/sim/model.hpp"
+#include "dservo/trajectory/trajectory.hpp"
+
 namespace dservo::tools {
 namespace {
+
+namespace fwr = app::range;  // the firmware configuration's ranges: checked here, in this file
+
+int line_of(const YAML::Node& n) {
+  return n.IsDefined() && n.Mark().line >= 0 ? n.Mark().line + 1 : 1;
+}
+
+std::string text_of(const YAML::Node& n) {
+  if (n.IsScalar()) return input::excerpt(n.Scalar());
+  if (n.IsSequence()) return "[...]";
+  if (n.IsMap()) return "{...}";
+  return "null";
+}
 
 struct Ctx {
   std::string file;
   [[noreturn]] void fail(const YAML::Node& n, const std::string& field, const std::string& rule) const {
-    const int line = n.Mark().line >= 0 ? n.Mark().line + 1 : 0;
-    throw ScenarioError(fmt::format("{}:{}: {}: {}", file, line, field, rule));
+    throw ScenarioError(fmt::format("{}:{}: {}: {}", file, line_of(n), field, rule));
   }
   void only(const YAML::Node& map, const std::string& where, const std::set<std::string>& keys) const {
-    if (!map.IsMap()) fail(map, where, "must be a mapping");
+    if (!map.IsMap()) fail(map, where.empty() ? "(file)" : where, "must be a mapping");
     for (const auto& kv : map) {
-      const std::string k = kv.first.as<std::string>();
+      const std::string k = kv.first.Scalar();  // key_problem() refused non-scalar keys
       if (!keys.count(k)) {
         std::string allowed;
         for (const auto& a : keys) allowed += (allowed.empty() ? "" : ", ") + a;
@@ -35,16 +54,25 @@ struct Ctx {
       if (dflt) return *dflt;
       fail(map, field, fmt::format("required (allowed: {}{}, {}])", open_lo ? "(" : "[", lo, hi));
     }
+    return value(n, field, lo, hi, open_lo);
+  }
+  // One number node (a list element, or the value of a key).
+  double value(const YAML::Node& n, const std::string& field, double lo, double hi, bool open_lo = false) const {
     double v = 0;
+    if (!n.IsScalar()) fail(n, field, fmt::format("{} must be a number (allowed: {}{}, {}])", text_of(n), open_lo ? "(" : "[", lo, hi));
     try {
       v = n.as<double>();
     } catch (const YAML::Exception&) {
-      fail(n, field, "must be a number");
+      fail(n, field, fmt::format("'{}' must be a number (allowed: {}{}, {}])", text_of(n), open_lo ? "(" : "[", lo, hi));
     }
     if (!std::isfinite(v) || v > hi || (open_lo ? v <= lo : v < lo)) {
       fail(n, field, fmt::format("= {}: allowed {}{}, {}]", v, open_lo ? "(" : "[", lo, hi));
     }
     return v;
+  }
+  double num(const YAML::Node& map, const std::string& where, const std::string& key, app::Range r,
+             std::optional<double> dflt, bool open_lo = false) const {
+    return num(map, where, key, r.lo, r.hi, dflt, open_lo);
   }
   std::string str(const YAML::Node& map, const std::string& where, const std::string& key,
                   const std::set<std::string>& allowed, std::optional<std::string> dflt) const {
@@ -54,22 +82,23 @@ struct Ctx {
       if (dflt) return *dflt;
       fail(map, field, "required");
     }
-    const std::string v = n.as<std::string>();
-    if (!allowed.empty() && !allowed.count(v)) {
-      std::string a;
-      for (const auto& s : allowed) a += (a.empty() ? "" : " | ") + s;
-      fail(n, field, "= " + v + ": allowed " + a);
+    std::string a;
+    for (const auto& x : allowed) a += (a.empty() ? "" : " | ") + x;
+    if (!n.IsScalar()) {
+      fail(n, field, allowed.empty() ? "= " + text_of(n) + ": must be a text" : "= " + text_of(n) + ": allowed " + a);
     }
+    const std::string v = n.Scalar();
+    if (!allowed.empty() && !allowed.count(v)) fail(n, field, "= " + input::excerpt(v) + ": allowed " + a);
     return v;
   }
   bool flag(const YAML::Node& map, const std::string& where, const std::string& key, bool dflt) const {
     const YAML::Node n = map[key];
     if (!n) return dflt;
     try {
-      return n.as<bool>();
+      if (n.IsScalar()) return n.as<bool>();
     } catch (const YAML::Exception&) {
-      fail(n, where + "." + key, "must be true or false");
     }
+    fail(n, where + "." + key, "= " + text_of(n) + ": must be true or false");
   }
 };
 
@@ -78,23 +107,27 @@ ControllerSpec read_controller(const Ctx& c, const YAML::Node& n, const std::str
   c.only(n, where, {"scheme", "omega_n_rad_s", "zeta", "T_P_s", "X_R", "X_R_ratio", "T_A_s", "svf",
                     "feedforward", "model_feedforward", "v_max_V", "scalar", "velocity"});
   ControllerSpec s = base;
-  s.scheme = static_cast<int>(c.num(n, where, "scheme", 1, 3, base.scheme));
-  if (n["scheme"] && n["scheme"].as<double>() != s.scheme) c.fail(n["scheme"], where + ".scheme", "must be 1, 2 or 3");
-  s.omega_n_rad_s = c.num(n, where, "omega_n_rad_s", 0, 1e4, base.omega_n_rad_s);
-  s.zeta = c.num(n, where, "zeta", 0, 10, base.zeta);
-  s.T_P_s = c.num(n, where, "T_P_s", 0, 100, base.T_P_s);
-  s.X_R = c.num(n, where, "X_R", 0, 1e12, base.X_R);
+  const double scheme = c.num(n, where, "scheme", 1, 3, base.scheme);
+  if (scheme != std::floor(scheme)) c.fail(n["scheme"], where + ".scheme", "must be 1, 2 or 3");
+  s.scheme = static_cast<int>(scheme);
+  s.omega_n_rad_s = c.num(n, where, "omega_n_rad_s", fwr::kOmegaN_rad_s, base.omega_n_rad_s);
+  s.zeta = c.num(n, where, "zeta", fwr::kZeta, base.zeta);
+  s.T_P_s = c.num(n, where, "T_P_s", fwr::kDesignTime_s, base.T_P_s);
+  s.X_R = c.num(n, where, "X_R", fwr::kXR, base.X_R);
   s.X_R_ratio = c.num(n, where, "X_R_ratio", 0, 1e6, base.X_R_ratio);
-  s.T_A_s = c.num(n, where, "T_A_s", 0, 100, base.T_A_s);
+  s.T_A_s = c.num(n, where, "T_A_s", fwr::kDesignTime_s, base.T_A_s);
   if (n["svf"]) {
     const YAML::Node f = n["svf"];
     c.only(f, where + ".svf", {"omega_nf_rad_s", "zeta_f"});
-    s.svf_omega_nf_rad_s = c.num(f, where + ".svf", "omega_nf_rad_s", 0, 1e5, std::nullopt, true);
-    s.svf_zeta_f = c.num(f, where + ".svf", "zeta_f", 0, 10, 1.0, true);
+    s.svf_omega_nf_rad_s = c.num(f, where + ".svf", "omega_nf_rad_s", fwr::kFilterOmega_rad_s, std::nullopt);
+    s.svf_zeta_f = c.num(f, where + ".svf", "zeta_f", fwr::kFilterZeta, 1.0);
   }
   s.feedforward = c.flag(n, where, "feedforward", base.feedforward);
   s.model_feedforward = c.flag(n, where, "model_feedforward", base.model_feedforward);
-  s.v_max_V = c.num(n, where, "v_max_V", 0, 1e4, base.v_max_V);
+  s.v_max_V = c.num(n, where, "v_max_V", 0, fwr::kVoltageLimit_V.hi, base.v_max_V);
+  if (n["v_max_V"] && s.v_max_V < fwr::kVoltageLimit_V.lo) {
+    c.fail(n["v_max_V"], where + ".v_max_V", fmt::format("= {}: allowed [{}, {}] V, or omit it for the amplifier's limit", s.v_max_V, fwr::kVoltageLimit_V.lo, fwr::kVoltageLimit_V.hi));
+  }
   s.scalar = c.str(n, where, "scalar", {"double", "float", "fixed"}, base.scalar);
   s.velocity = c.str(n, where, "velocity", {"measured", "filter"}, base.velocity);
   return s;
@@ -118,61 +151,109 @@ void check_controller(const Ctx& c, const YAML::Node& at, const std::string& whe
 
 }  // namespace
 
-Scenario load_scenario(const std::string& path) {
-  Ctx c{path};
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::BadFile&) {
-    throw ScenarioError(path + ": cannot open the scenario file");
-  } catch (const YAML::ParserException& e) {
-    throw ScenarioError(fmt::format("{}:{}: not valid YAML: {}", path, e.mark.line + 1, e.msg));
-  }
+double firmware_speed_limit_rad_s(const TrajectorySpec& t) {
+  const double dq = std::fabs(t.q1_rad - t.q0_rad);
+  const double peak = t.type == "trapezoid" ? t.cruise_rad_s : 15.0 / 8.0 * dq / t.duration_s;
+  return std::fmax(1.0, 2.0 * peak);
+}
+
+namespace {
+
+Scenario read_scenario(const Ctx& c, const YAML::Node& root) {
+  const std::string& path = c.file;
+  const input::KeyProblem kp = input::key_problem(root);
+  if (kp.found) throw ScenarioError(fmt::format("{}:{}: {}: {}", path, kp.line, kp.field, kp.what));
   c.only(root, "", {"name", "model", "period_s", "duration_s", "mode", "bus_bitrate", "controller",
                     "joints", "payload_change", "initial_q_rad"});
   Scenario s;
   s.file = path;
   s.dir = std::filesystem::path(path).parent_path().string();
   s.name = c.str(root, "", "name", {}, std::filesystem::path(path).stem().string());
+  if (s.name.empty() || s.name.size() > 100 || s.name.find_first_of("/\\") != std::string::npos ||
+      s.name == "." || s.name == "..") {
+    c.fail(root["name"], "name", "= '" + input::excerpt(s.name) + "': must be 1 to 100 characters, no '/' (it names the run's folder and files)");
+  }
   const std::string model = c.str(root, "", "model", {}, std::nullopt);
   s.model = std::filesystem::path(model).is_absolute() ? model : (std::filesystem::path(s.dir) / model).lexically_normal().string();
-  if (!std::filesystem::exists(s.model)) c.fail(root["model"], "model", "no such file: " + s.model);
-  s.period_s = c.num(root, "", "period_s", 1e-5, 0.1, 1e-3);
+  std::error_code ec;
+  const auto st = std::filesystem::status(s.model, ec);
+  if (ec || !std::filesystem::exists(st)) {
+    c.fail(root["model"], "model", "no such file: " + input::excerpt(s.model, 200) + (ec && ec != std::errc::no_such_file_or_directory ? " (" + ec.message() + ")" : ""));
+  }
+  if (std::filesystem::is_directory(st)) c.fail(root["model"], "model", input::excerpt(s.model, 200) + " is a directory, not a model file");
+  sim::ArmModel arm;
+  try {
+    arm = sim::load_model_file(s.model);
+  } catch (const sim::ModelError& e) {
+    c.fail(root["model"], "model", std::string("the model file is refused: ") + e.what());
+  }
+  s.model_dof = arm.dof();
+  // The period of the firmware (its configuration reader's range) and of the simulator.
+  s.period_s = c.num(root, "", "period_s", fwr::kPeriod_s, 1e-3);
+  if (std::fabs(s.period_s * 1e6 - std::round(s.period_s * 1e6)) > 1e-6) {
+    c.fail(root["period_s"], "period_s", fmt::format("= {}: must be a whole number of microseconds", s.period_s));
+  }
   s.duration_s = c.num(root, "", "duration_s", 0, 3600, std::nullopt, true);
+  if (s.duration_s < s.period_s) {
+    c.fail(root["duration_s"], "duration_s", fmt::format("= {}: shorter than one period ({} s)", s.duration_s, s.period_s));
+  }
   s.mode = c.str(root, "", "mode", {"lockstep", "realtime"}, std::string("lockstep"));
   s.bus_bitrate = c.num(root, "", "bus_bitrate", 1e4, 1e7, 1e6);
   ControllerSpec base;
   if (root["controller"]) base = read_controller(c, root["controller"], "controller", base);
   const YAML::Node js = root["joints"];
-  if (!js || !js.IsSequence() || js.size() == 0) c.fail(root, "joints", "required: a list of at least one joint");
+  if (!js || !js.IsSequence() || js.size() == 0) c.fail(js ? js : root, "joints", "required: a list of at least one joint");
   std::set<int> seen;
   for (std::size_t i = 0; i < js.size(); ++i) {
     const YAML::Node j = js[i];
     const std::string where = fmt::format("joints[{}]", i);
     c.only(j, where, {"joint", "trajectory", "controller"});
     JointSpec spec;
-    spec.joint = static_cast<int>(c.num(j, where, "joint", 1, 6, std::nullopt));
+    const double jn = c.num(j, where, "joint", 1, std::min(6, s.model_dof), std::nullopt);
+    if (jn != std::floor(jn)) c.fail(j["joint"], where + ".joint", fmt::format("= {}: must be a whole joint number 1..{}", jn, s.model_dof));
+    spec.joint = static_cast<int>(jn);
     if (!seen.insert(spec.joint).second) c.fail(j["joint"], where + ".joint", "driven twice");
+    const sim::Joint& mj = arm.joints[static_cast<std::size_t>(spec.joint - 1)];
     const YAML::Node t = j["trajectory"];
     if (!t) c.fail(j, where + ".trajectory", "required");
     const std::string tw = where + ".trajectory";
     c.only(t, tw, {"type", "q0_rad", "q1_rad", "t0_s", "duration_s", "cruise_rad_s"});
     spec.trajectory.type = c.str(t, tw, "type", {"quintic", "trapezoid"}, std::string("quintic"));
-    spec.trajectory.q0_rad = c.num(t, tw, "q0_rad", -100, 100, std::nullopt);
-    spec.trajectory.q1_rad = c.num(t, tw, "q1_rad", -100, 100, std::nullopt);
-    spec.trajectory.t0_s = c.num(t, tw, "t0_s", 0, 3600, 0.0);
-    spec.trajectory.duration_s = c.num(t, tw, "duration_s", 0, 3600, std::nullopt, true);
+    // Targets inside the model's joint limits (the firmware faults outside them).
+    spec.trajectory.q0_rad = c.num(t, tw, "q0_rad", mj.q_min_rad, mj.q_max_rad, std::nullopt);
+    spec.trajectory.q1_rad = c.num(t, tw, "q1_rad", mj.q_min_rad, mj.q_max_rad, std::nullopt);
+    spec.trajectory.t0_s = c.num(t, tw, "t0_s", 0, std::min(3600.0, fwr::kTrajectoryStart_s.hi), 0.0);
+    spec.trajectory.duration_s = c.num(t, tw, "duration_s", fwr::kTrajectoryDuration_s.lo, std::min(3600.0, fwr::kTrajectoryDuration_s.hi), std::nullopt);
     if (spec.trajectory.type == "trapezoid") {
-      spec.trajectory.cruise_rad_s = c.num(t, tw, "cruise_rad_s", 0, 100, std::nullopt, true);
+      spec.trajectory.cruise_rad_s = c.num(t, tw, "cruise_rad_s", 0, std::min(100.0, fwr::kCruise_rad_s.hi), std::nullopt, true);
       const double dq = std::fabs(spec.trajectory.q1_rad - spec.trajectory.q0_rad) / spec.trajectory.duration_s;
       if (dq > 0 && (!(spec.trajectory.cruise_rad_s > dq) || spec.trajectory.cruise_rad_s > 2 * dq)) {
         c.fail(t["cruise_rad_s"], tw + ".cruise_rad_s",
                fmt::format("= {}: allowed ({}, {}] for this move", spec.trajectory.cruise_rad_s, dq, 2 * dq));
       }
     }
+    // The speed limit the firmware will watch must be one its configuration accepts.
+    const double qdot_max = firmware_speed_limit_rad_s(spec.trajectory);
+    if (!fwr::kSpeedLimit_rad_s.contains(qdot_max)) {
+      c.fail(t["duration_s"], tw + ".duration_s",
+             fmt::format("= {}: the move needs a speed limit of {:g} rad/s, beyond the firmware's [{}, {}] rad/s; make the move longer or shorter in angle",
+                         spec.trajectory.duration_s, qdot_max, fwr::kSpeedLimit_rad_s.lo, fwr::kSpeedLimit_rad_s.hi));
+    }
+    trajectory::Status ts;
+    if (spec.trajectory.type == "trapezoid") {
+      trajectory::Trapezoid<double> tr;
+      ts = trajectory::Trapezoid<double>::make(spec.trajectory.q0_rad, spec.trajectory.q1_rad, spec.trajectory.t0_s,
+                                               spec.trajectory.duration_s, spec.trajectory.cruise_rad_s, tr);
+    } else {
+      trajectory::Quintic<double> q;
+      ts = trajectory::Quintic<double>::make(spec.trajectory.q0_rad, spec.trajectory.q1_rad, spec.trajectory.t0_s,
+                                             spec.trajectory.duration_s, q);
+    }
+    if (ts != trajectory::Status::kOk) c.fail(t, tw, fmt::format("refused by the trajectory generator (status {})", static_cast<int>(ts)));
     spec.controller = j["controller"] ? read_controller(c, j["controller"], where + ".controller", base) : base;
     check_controller(c, j["controller"] ? j["controller"] : j, where + ".controller", spec.controller);
     s.joints.push_back(spec);
+    s.joint_lines.push_back(line_of(j));
   }
   if (root["payload_change"]) {
     const YAML::Node p = root["payload_change"];
@@ -184,15 +265,45 @@ Scenario load_scenario(const std::string& path) {
   if (root["initial_q_rad"]) {
     const YAML::Node q = root["initial_q_rad"];
     if (!q.IsSequence()) c.fail(q, "initial_q_rad", "must be a list of joint angles, rad");
+    if (static_cast<int>(q.size()) != s.model_dof) {
+      c.fail(q, "initial_q_rad", fmt::format("has {} entries, the model has {} joints", q.size(), s.model_dof));
+    }
     for (std::size_t i = 0; i < q.size(); ++i) {
-      try {
-        s.initial_q_rad.push_back(q[i].as<double>());
-      } catch (const YAML::Exception&) {
-        c.fail(q[i], fmt::format("initial_q_rad[{}]", i), "must be a number (rad)");
-      }
+      const sim::Joint& mj = arm.joints[i];
+      // The simulator's initial state: finite and inside the joint's limits.
+      s.initial_q_rad.push_back(c.value(q[i], fmt::format("initial_q_rad[{}]", i), mj.q_min_rad, mj.q_max_rad));
     }
   }
   return s;
+}
+
+}  // namespace
+
+Scenario parse_scenario(const std::string& text, const std::string& path) {
+  const Ctx c{path};
+  try {
+    YAML::Node root;
+    try {
+      root = YAML::Load(text);
+    } catch (const YAML::ParserException& e) {
+      throw ScenarioError(fmt::format("{}:{}: not valid YAML: {}", path, e.mark.line + 1, e.msg));
+    }
+    return read_scenario(c, root);
+  } catch (const ScenarioError&) {
+    throw;
+  } catch (const YAML::Exception& e) {  // the contract: ScenarioError and nothing else
+    throw ScenarioError(fmt::format("{}:{}: {}", path, e.mark.line + 1, e.msg));
+  } catch (const std::bad_alloc&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw ScenarioError(fmt::format("{}:1: {}", path, e.what()));
+  }
+}
+
+Scenario load_scenario(const std::string& path) {
+  const input::TextFile f = input::read_text_file(path, "scenario file");
+  if (!f.ok) throw ScenarioError(f.error);
+  return parse_scenario(f.text, path);
 }
 
 }  // namespace dservo::tools

@@ -1,6 +1,14 @@
 // Scenario files (host_sim/scenarios/*.yaml): an arm model, the joints to drive with their
 // trajectories and controllers, and the run's timing. Read by `dservo plan` and `dservo run`.
-// Errors name the file, the line, the field and the allowed range (ScenarioError).
+//
+// Error contract of load_scenario / parse_scenario: a Scenario is returned only if every value
+// is within its own range and within the ranges of what consumes it downstream: the model
+// (the driven joints exist, targets and initial angles inside the joint limits), the firmware
+// configuration reader (period, trajectory timing, the speed limit the move needs, filter,
+// design ranges: firmware/app/src/config.hpp) and the simulator. Everything else throws
+// ScenarioError, whose what() reads "FILE:LINE: FIELD: rule" (FILE the scenario; a model that
+// fails names the model's own file and line after it). No other exception leaves them
+// (std::bad_alloc aside): not yaml-cpp's, not std::filesystem's.
 #pragma once
 
 #include <optional>
@@ -54,8 +62,17 @@ struct Scenario {
   bool has_payload_change = false;
   double payload_change_time_s = 0, payload_change_mass_kg = 0;
   std::vector<double> initial_q_rad;  // optional, all joints; default: each driven joint's q0, else 0
+  int model_dof = 0;                  // joints of the model (checked when the scenario is read)
+  std::vector<int> joint_lines;       // line of each entry of `joints` (for later messages)
 };
 
 Scenario load_scenario(const std::string& path);
+// The same from text; `file_name` is used in messages and relative model paths resolve
+// against its folder.
+Scenario parse_scenario(const std::string& yaml_text, const std::string& file_name);
+
+// The speed limit the firmware configuration of a joint gets for its move (a fault, not a
+// clamp): twice the move's peak speed, and at least 1 rad/s.
+double firmware_speed_limit_rad_s(const TrajectorySpec& t);
 
 }  // namespace dservo::tools

@@ -3,6 +3,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
+#include "dservo/input/input.hpp"
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -20,6 +21,14 @@ std::string fmt(double x) {
   return s.str();
 }
 
+// A value quoted in a message: the scalar (shortened, printable), or what kind of node it is.
+std::string text_of(const YAML::Node& n) {
+  if (n.IsScalar()) return input::excerpt(n.Scalar());
+  if (n.IsSequence()) return "[...] (a list)";
+  if (n.IsMap()) return "{...} (a mapping)";
+  return "null";
+}
+
 class Reader {
  public:
   explicit Reader(std::string file) : file_(std::move(file)) {}
@@ -33,7 +42,7 @@ class Reader {
   void keys(const YAML::Node& map, const std::string& where, const std::set<std::string>& allowed) {
     if (!map.IsMap()) fail(map, where, "must be a mapping");
     for (const auto& kv : map) {
-      const std::string k = kv.first.as<std::string>();
+      const std::string k = kv.first.Scalar();
       if (!allowed.count(k)) {
         std::string list;
         for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
@@ -54,7 +63,7 @@ class Reader {
     try {
       v = n.as<double>();
     } catch (const YAML::Exception&) {
-      fail(n, field, "'" + n.as<std::string>() + "' is not a number (" + range(lo, hi, unit) + ")");
+      fail(n, field, "'" + text_of(n) + "' is not a number (" + range(lo, hi, unit) + ")");
     }
     if (!std::isfinite(v) || v < lo || v > hi) {
       fail(n, field, fmt(v) + " outside the allowed range " + range(lo, hi, unit));
@@ -68,6 +77,19 @@ class Reader {
   double required(const YAML::Node& map, const std::string& where, const char* key, double lo,
                   double hi, const char* unit) {
     return number(map, where, key, lo, hi, unit, nullptr);
+  }
+  double number(const YAML::Node& map, const std::string& where, const char* key, Range r,
+                const char* unit, double def) {
+    return number(map, where, key, r.lo, r.hi, unit, &def);
+  }
+  double required(const YAML::Node& map, const std::string& where, const char* key, Range r,
+                  const char* unit) {
+    return number(map, where, key, r.lo, r.hi, unit, nullptr);
+  }
+  // A text field (a file name): a scalar, else an error naming the field.
+  std::string text(const YAML::Node& n, const std::string& field) {
+    if (!n.IsScalar()) fail(n, field, "must be a file name, not " + text_of(n));
+    return n.Scalar();
   }
   long integer(const YAML::Node& map, const std::string& where, const char* key, long lo, long hi,
                long def, bool req = false) {
@@ -84,7 +106,7 @@ class Reader {
       v = n.as<long>();
     } catch (const YAML::Exception&) {
       fail(n, field,
-           "'" + n.as<std::string>() + "' is not an integer in [" + std::to_string(lo) + ", " +
+           "'" + text_of(n) + "' is not an integer in [" + std::to_string(lo) + ", " +
                std::to_string(hi) + "]");
     }
     if (v < lo || v > hi) {
@@ -111,11 +133,11 @@ class Reader {
       if (def) return def;
       fail(map, field, "missing (required)");
     }
-    const std::string v = n.as<std::string>();
-    if (!allowed.count(v)) {
+    const std::string v = n.IsScalar() ? n.Scalar() : std::string();
+    if (!n.IsScalar() || !allowed.count(v)) {
       std::string list;
       for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-      fail(n, field, "'" + v + "' is not one of " + list);
+      fail(n, field, "'" + text_of(n) + "' is not one of " + list);
     }
     return v;
   }
@@ -134,14 +156,6 @@ std::string dir_of(const std::string& path) {
   return p == std::string::npos ? std::string() : path.substr(0, p + 1);
 }
 
-std::string slurp(const std::string& path, bool& ok) {
-  std::ifstream in(path);
-  ok = static_cast<bool>(in);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 }  // namespace
 
 ConfigResult parse_config(const std::string& text, const std::string& file, AppConfig& out) {
@@ -157,6 +171,8 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
     } catch (const YAML::ParserException& e) {
       throw Error{file + ":" + std::to_string(e.mark.line + 1) + ": YAML syntax: " + e.msg};
     }
+    const input::KeyProblem kp = input::key_problem(root);
+    if (kp.found) throw Error{file + ":" + std::to_string(kp.line) + ": " + kp.field + ": " + kp.what};
     r.keys(root, "",
            {"joint",
             "node_ids",
@@ -194,7 +210,7 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
         r.fail(n, "node_ids", "controller and drive need different node ids");
       }
     }
-    const double period = r.number(root, "", "period_s", 1e-4, 0.1, "s", 0.001);
+    const double period = r.number(root, "", "period_s", range::kPeriod_s, "s", 0.001);
     c.servo.period_s = period;
 
     // Motor data (section 3 of the paper).
@@ -204,16 +220,17 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
            {"R_a_ohm", "k_t_Nm_A", "k_v_V_s_rad", "I_m_kg_m2", "k_r", "b_avg_kg_m2", "G_v",
             "encoder_cpr"});
     control::MotorData md;
-    md.R_a_ohm = r.required(m, "motor", "R_a_ohm", 1e-6, 1e6, "ohm");
-    md.k_t_Nm_A = r.required(m, "motor", "k_t_Nm_A", 1e-6, 1e4, "N m/A");
-    md.k_v_V_s_rad = r.required(m, "motor", "k_v_V_s_rad", 1e-6, 1e4, "V s/rad");
-    md.I_m_kg_m2 = r.required(m, "motor", "I_m_kg_m2", 1e-9, 1e3, "kg m^2");
-    md.k_r = r.required(m, "motor", "k_r", -1e4, 1e4, "");
-    if (md.k_r > -1e-3 && md.k_r < 1e-3) {
+    md.R_a_ohm = r.required(m, "motor", "R_a_ohm", range::kR_a_ohm, "ohm");
+    md.k_t_Nm_A = r.required(m, "motor", "k_t_Nm_A", range::kK_t_Nm_A, "N m/A");
+    md.k_v_V_s_rad = r.required(m, "motor", "k_v_V_s_rad", range::kK_v_V_s_rad, "V s/rad");
+    md.I_m_kg_m2 = r.required(m, "motor", "I_m_kg_m2", range::kI_m_kg_m2, "kg m^2");
+    md.k_r = r.required(m, "motor", "k_r", -range::kGearRatioMagnitude.hi,
+                        range::kGearRatioMagnitude.hi, "");
+    if (!range::kGearRatioMagnitude.contains(std::fabs(md.k_r))) {
       r.fail(m["k_r"], "motor.k_r", "must satisfy 1e-3 <= |k_r| <= 1e4 (negative: the gear reverses)");
     }
-    md.b_avg_kg_m2 = r.number(m, "motor", "b_avg_kg_m2", 0, 1e6, "kg m^2", 0.0);
-    md.G_v = r.number(m, "motor", "G_v", 1e-6, 1e6, "", 1.0);
+    md.b_avg_kg_m2 = r.number(m, "motor", "b_avg_kg_m2", range::kB_avg_kg_m2, "kg m^2", 0.0);
+    md.G_v = r.number(m, "motor", "G_v", range::kG_v, "", 1.0);
     c.k_r = md.k_r;
     c.encoder_cpr = static_cast<uint32_t>(r.integer(m, "motor", "encoder_cpr", 4, 1 << 30, 4096));
 
@@ -230,11 +247,11 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
     if (has_design) {
       const YAML::Node d = root["design"];
       r.keys(d, "design", {"omega_n_rad_s", "zeta", "X_R", "T_P_s", "T_A_s"});
-      spec.omega_n_rad_s = r.number(d, "design", "omega_n_rad_s", 0, 1e4, "rad/s", 0.0);
-      spec.zeta = r.number(d, "design", "zeta", 0, 10, "", 0.0);
-      spec.X_R = r.number(d, "design", "X_R", 0, 1e12, "", 0.0);
-      spec.T_P_s = r.number(d, "design", "T_P_s", 0, 100, "s", 0.0);
-      spec.T_A_s = r.number(d, "design", "T_A_s", 0, 100, "s", 0.0);
+      spec.omega_n_rad_s = r.number(d, "design", "omega_n_rad_s", range::kOmegaN_rad_s, "rad/s", 0.0);
+      spec.zeta = r.number(d, "design", "zeta", range::kZeta, "", 0.0);
+      spec.X_R = r.number(d, "design", "X_R", range::kXR, "", 0.0);
+      spec.T_P_s = r.number(d, "design", "T_P_s", range::kDesignTime_s, "s", 0.0);
+      spec.T_A_s = r.number(d, "design", "T_A_s", range::kDesignTime_s, "s", 0.0);
       const control::DesignResult dr = control::design_gains(md, spec);
       if (!dr.ok()) {
         std::ostringstream s;
@@ -247,22 +264,25 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
     } else {
       const YAML::Node g = root["gains"];
       r.keys(g, "gains", {"K_P", "T_P_s", "K_V", "T_V_s", "K_A", "T_A_s"});
+      // The ranges design_gains holds its own results to (what the firmware realises).
+      const Range kGain{control::kRealisableGain.lo, control::kRealisableGain.hi};
+      const Range kTime{control::kRealisableTime_s.lo, control::kRealisableTime_s.hi};
       control::Design& d = c.design;
       d.scheme = spec.scheme;
       d.I_T_kg_m2 = md.I_m_kg_m2 + md.b_avg_kg_m2 / (md.k_r * md.k_r);
       d.k_m = md.G_v / md.k_v_V_s_rad;
       d.T_m_s = md.R_a_ohm * d.I_T_kg_m2 / (md.k_v_V_s_rad * md.k_t_Nm_A);
-      d.K_P = r.required(g, "gains", "K_P", 1e-9, 1e9, "");
+      d.K_P = r.required(g, "gains", "K_P", kGain, "");
       d.k_TP = 1;
       if (scheme == 1) {
-        d.T_P_s = r.required(g, "gains", "T_P_s", 1e-6, 100, "s");
+        d.T_P_s = r.required(g, "gains", "T_P_s", kTime, "s");
       } else {
-        d.K_V = r.required(g, "gains", "K_V", 1e-9, 1e9, "");
+        d.K_V = r.required(g, "gains", "K_V", kGain, "");
         d.k_TV = 1;
-        if (scheme == 2) d.T_V_s = r.number(g, "gains", "T_V_s", 1e-6, 100, "s", d.T_m_s);
+        if (scheme == 2) d.T_V_s = r.number(g, "gains", "T_V_s", kTime, "s", d.T_m_s);
         if (scheme == 3) {
-          d.K_A = r.required(g, "gains", "K_A", 1e-9, 1e9, "");
-          d.T_A_s = r.number(g, "gains", "T_A_s", 1e-6, 100, "s", d.T_m_s);
+          d.K_A = r.required(g, "gains", "K_A", kGain, "");
+          d.T_A_s = r.number(g, "gains", "T_A_s", kTime, "s", d.T_m_s);
           d.k_TA = 1;
         }
       }
@@ -270,8 +290,8 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
     if (root["filter"]) {
       const YAML::Node f = root["filter"];
       r.keys(f, "filter", {"omega_nf_rad_s", "zeta_f"});
-      const double wn = r.required(f, "filter", "omega_nf_rad_s", 1, 1e5, "rad/s");
-      const double z = r.number(f, "filter", "zeta_f", 0.1, 5, "", 0.7);
+      const double wn = r.required(f, "filter", "omega_nf_rad_s", range::kFilterOmega_rad_s, "rad/s");
+      const double z = r.number(f, "filter", "zeta_f", range::kFilterZeta, "", 0.7);
       c.servo.svf = control::SvfDesign::from_bandwidth(wn, z);
     } else if (scheme == 3) {
       r.fail(root, "filter",
@@ -291,16 +311,17 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
     if (!l)
       r.fail(root, "limits", "missing (required: q_min_rad, q_max_rad, qdot_max_rad_s, v_max_V)");
     r.keys(l, "limits", {"q_min_rad", "q_max_rad", "qdot_max_rad_s", "v_max_V"});
-    c.limits.q_min_rad = r.required(l, "limits", "q_min_rad", -1e3, 1e3, "rad");
-    c.limits.q_max_rad = r.required(l, "limits", "q_max_rad", -1e3, 1e3, "rad");
+    c.limits.q_min_rad = r.required(l, "limits", "q_min_rad", range::kPosition_rad, "rad");
+    c.limits.q_max_rad = r.required(l, "limits", "q_max_rad", range::kPosition_rad, "rad");
     if (!(c.limits.q_min_rad < c.limits.q_max_rad)) {
       r.fail(l["q_max_rad"], "limits.q_max_rad", "must be above limits.q_min_rad");
     }
-    c.limits.qdot_max_rad_s = r.required(l, "limits", "qdot_max_rad_s", 1e-6, 1e4, "rad/s");
+    c.limits.qdot_max_rad_s = r.required(l, "limits", "qdot_max_rad_s", range::kSpeedLimit_rad_s, "rad/s");
     c.voltage_lsb_uV = static_cast<uint32_t>(
         r.integer(root, "", "voltage_lsb_uV", 1, 100000, protocol::kVoltageLsbDefault_uV));
     const double bus_max = 32767.0 * c.voltage_lsb_uV * 1e-6;
-    c.servo.v_max_V = r.required(l, "limits", "v_max_V", 1e-3, std::min(bus_max, 1000.0), "V");
+    c.servo.v_max_V = r.required(l, "limits", "v_max_V", range::kVoltageLimit_V.lo,
+                                 std::min(bus_max, range::kVoltageLimit_V.hi), "V");
     c.hold_voltage_V =
         r.number(root, "", "hold_voltage_V", -c.servo.v_max_V, c.servo.v_max_V, "V", 0.0);
 
@@ -309,12 +330,11 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
       const YAML::Node d = root["disturbance_feedforward"];
       r.keys(d, "disturbance_feedforward", {"table", "V_per_Nm"});
       if (!d["table"]) r.fail(d, "disturbance_feedforward.table", "missing (a CSV file)");
-      std::string path = d["table"].as<std::string>();
+      std::string path = r.text(d["table"], "disturbance_feedforward.table");
       if (!path.empty() && path[0] != '/') path = dir_of(file) + path;
-      bool ok = false;
-      const std::string t = slurp(path, ok);
-      if (!ok) r.fail(d["table"], "disturbance_feedforward.table", "cannot read " + path);
-      ConfigResult tr = parse_disturbance_table(t, path, period, a.disturbance_Nm);
+      const input::TextFile tf = input::read_text_file(path, "feedforward table");
+      if (!tf.ok) r.fail(d["table"], "disturbance_feedforward.table", tf.error);
+      ConfigResult tr = parse_disturbance_table(tf.text, path, period, a.disturbance_Nm);
       if (!tr.ok) throw Error{tr.error};
       a.disturbance_file = path;
       // R_a / (k_t G_v): where d enters in Fig. 3; may be overridden.
@@ -368,13 +388,14 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
         r.required(t, "trajectory", "q0_rad", c.limits.q_min_rad, c.limits.q_max_rad, "rad");
     c.trajectory.q1_rad =
         r.required(t, "trajectory", "q1_rad", c.limits.q_min_rad, c.limits.q_max_rad, "rad");
-    c.trajectory.t0_s = r.number(t, "trajectory", "start_s", 0, 1e6, "s", 0.0);
-    c.trajectory.duration_s = r.required(t, "trajectory", "duration_s", 1e-3, 1e6, "s");
+    c.trajectory.t0_s = r.number(t, "trajectory", "start_s", range::kTrajectoryStart_s, "s", 0.0);
+    c.trajectory.duration_s = r.required(t, "trajectory", "duration_s", range::kTrajectoryDuration_s, "s");
     if (c.trajectory.kind == joint::TrajectoryKind::kTrapezoid) {
       const double dq = std::fabs(c.trajectory.q1_rad - c.trajectory.q0_rad);
       const double T = c.trajectory.duration_s;
       c.trajectory.cruise_rad_s =
-          r.required(t, "trajectory", "cruise_rad_s", 0, 1e4, "rad/s (in (|dq|/T, 2|dq|/T])");
+          r.required(t, "trajectory", "cruise_rad_s", range::kCruise_rad_s.lo,
+                     range::kCruise_rad_s.hi, "rad/s (in (|dq|/T, 2|dq|/T])");
       if (dq > 0 &&
           (!(c.trajectory.cruise_rad_s > dq / T) || c.trajectory.cruise_rad_s > 2 * dq / T)) {
         r.fail(t["cruise_rad_s"], "trajectory.cruise_rad_s",
@@ -391,15 +412,29 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
     }
     c.disturbance_Nm = a.disturbance_Nm.empty() ? nullptr : a.disturbance_Nm.data();
     c.disturbance_count = a.disturbance_Nm.size();
-    // The library's own check (and the control core's): the last word on consistency.
-    joint::Joint<control::FloatScalars<double>> probe;
-    const joint::ConfigCheck chk = probe.init(c);
-    if (!chk.ok()) r.fail(root, chk.field, "refused by the joint application");
+    // The library's own check (and the control core's): the last word on consistency, with
+    // the scalar set the firmware will run (fixed point converts other values than double).
+    joint::ConfigCheck chk;
+    if (a.scalar == "fixed") {
+      chk = joint::Joint<control::FixedScalars>{}.init(c);
+    } else if (a.scalar == "float") {
+      chk = joint::Joint<control::FloatScalars<float>>{}.init(c);
+    } else {
+      chk = joint::Joint<control::FloatScalars<double>>{}.init(c);
+    }
+    if (!chk.ok()) {
+      r.fail(root, chk.field,
+             "refused by the joint application with scalar: " + a.scalar +
+                 " (the values derived from the gains, period and filter are not representable)");
+    }
   } catch (const Error& e) {
     res.error = e.text;
     return res;
   } catch (const YAML::Exception& e) {
     res.error = file + ":" + std::to_string(e.mark.line + 1) + ": " + e.msg;
+    return res;
+  } catch (const std::exception& e) {  // the contract: no exception leaves the reader
+    res.error = file + ":1: " + e.what();
     return res;
   }
   out = std::move(a);
@@ -410,10 +445,9 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
 }
 
 ConfigResult load_config(const std::string& path, AppConfig& out) {
-  bool ok = false;
-  const std::string text = slurp(path, ok);
-  if (!ok) return {false, path + ": cannot read the file"};
-  return parse_config(text, path, out);
+  const input::TextFile f = input::read_text_file(path, "configuration file");
+  if (!f.ok) return {false, f.error};
+  return parse_config(f.text, path, out);
 }
 
 ConfigResult parse_disturbance_table(const std::string& text, const std::string& file,
@@ -431,29 +465,33 @@ ConfigResult parse_disturbance_table(const std::string& text, const std::string&
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.empty() || line[0] == '#') continue;
     if (!header) {
-      if (line != "t_s,d_Nm") return err("header", "'" + line + "' must be exactly t_s,d_Nm");
+      if (line != "t_s,d_Nm") {
+        return err("header", "'" + input::excerpt(line) + "' must be exactly t_s,d_Nm");
+      }
       header = true;
       continue;
     }
     const auto comma = line.find(',');
     if (comma == std::string::npos || line.find(',', comma + 1) != std::string::npos) {
-      return err("row", "'" + line + "' must be two numbers: t_s,d_Nm");
+      return err("row", "'" + input::excerpt(line) + "' must be two numbers: t_s,d_Nm");
     }
     char* end = nullptr;
     const std::string ts = line.substr(0, comma), ds = line.substr(comma + 1);
     const double t = std::strtod(ts.c_str(), &end);
     if (ts.empty() || *end != '\0' || !std::isfinite(t))
-      return err("t_s", "'" + ts + "' is not a number");
+      return err("t_s", "'" + input::excerpt(ts) + "' is not a number");
     const double d = std::strtod(ds.c_str(), &end);
     if (ds.empty() || *end != '\0' || !std::isfinite(d))
-      return err("d_Nm", "'" + ds + "' is not a finite number");
+      return err("d_Nm", "'" + input::excerpt(ds) + "' is not a finite number");
     const double expect = static_cast<double>(v.size()) * period_s;
     if (std::fabs(t - expect) > 1e-6 * period_s + 1e-12 * std::fabs(expect)) {
       return err("t_s", fmt(t) + " must be row index x period = " + fmt(expect) +
                             " s (one row per control cycle of " + fmt(period_s) + " s)");
     }
-    if (std::fabs(d) > 1e4)
-      return err("d_Nm", fmt(d) + " outside the allowed range [-10000, 10000] N m");
+    if (!range::kDisturbance_Nm.contains(d)) {
+      return err("d_Nm", fmt(d) + " outside the allowed range [" + fmt(range::kDisturbance_Nm.lo) +
+                             ", " + fmt(range::kDisturbance_Nm.hi) + "] N m");
+    }
     if (v.size() >= 100000000) return err("row", "more than 1e8 rows");
     v.push_back(d);
   }

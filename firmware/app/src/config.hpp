@@ -1,6 +1,14 @@
 // dservo-fw's configuration: the joint YAML file and the disturbance-feedforward table, both
 // checked field by field; every error names the file, the line, the field and what is allowed.
 // Configuration time only (allocates, may use exceptions internally; never on the loop path).
+//
+// Error contract (parse_config, load_config, parse_disturbance_table): they never throw
+// (std::bad_alloc aside). A result with ok == true carries a configuration that every value is
+// within the ranges below and that Joint<S>::init accepts for the configured scalar set S; with
+// ok == false, `error` reads "FILE:LINE: FIELD: what is wrong" (the table's FILE is the table),
+// quotes at most a short printable excerpt of the input, and `out` is left untouched. Refused
+// too: duplicate keys, non-scalar keys, a value of the wrong type, a directory or an unreadable
+// file.
 #pragma once
 
 #include <string>
@@ -9,6 +17,39 @@
 #include "dservo/joint/joint.hpp"
 
 namespace dservo::app {
+
+// The ranges of the configuration's numbers that other readers check against as well: the
+// scenario reader of `dservo` refuses a value the firmware would refuse, in its own file.
+struct Range {
+  double lo;
+  double hi;
+  constexpr bool contains(double x) const { return x == x && x >= lo && x <= hi; }
+};
+namespace range {
+inline constexpr Range kPeriod_s{1e-4, 0.1};
+inline constexpr Range kTrajectoryDuration_s{1e-3, 1e6};
+inline constexpr Range kTrajectoryStart_s{0, 1e6};
+inline constexpr Range kCruise_rad_s{0, 1e4};
+inline constexpr Range kPosition_rad{-1e3, 1e3};
+inline constexpr Range kSpeedLimit_rad_s{1e-6, 1e4};
+inline constexpr double kVoltageLimitMax_V = 1000;  // and the bus range at voltage_lsb_uV
+inline constexpr Range kVoltageLimit_V{1e-3, kVoltageLimitMax_V};
+inline constexpr Range kOmegaN_rad_s{0, 1e4};
+inline constexpr Range kZeta{0, 10};
+inline constexpr Range kXR{0, 1e12};
+inline constexpr Range kDesignTime_s{0, 100};
+inline constexpr Range kFilterOmega_rad_s{1, 1e5};
+inline constexpr Range kFilterZeta{0.1, 5};
+inline constexpr Range kDisturbance_Nm{-1e4, 1e4};
+// Motor data (section 3 of the paper); the gear ratio is signed, |k_r| in kGearRatioMagnitude.
+inline constexpr Range kR_a_ohm{1e-6, 1e6};
+inline constexpr Range kK_t_Nm_A{1e-6, 1e4};
+inline constexpr Range kK_v_V_s_rad{1e-6, 1e4};
+inline constexpr Range kI_m_kg_m2{1e-9, 1e3};
+inline constexpr Range kGearRatioMagnitude{1e-3, 1e4};
+inline constexpr Range kB_avg_kg_m2{0, 1e6};
+inline constexpr Range kG_v{1e-6, 1e6};
+}  // namespace range
 
 struct AppConfig {
   joint::JointConfig joint{};

@@ -17,6 +17,43 @@ DesignResult fail(DesignStatus s, const char* field, double value, double lower,
 
 bool positive(double x) { return is_finite(x) && x > 0; }
 
+// Every result the firmware converts must be finite and within the ranges it realises; a
+// design that is not is refused here, not discovered as inf or a saturated gain on the bus.
+DesignResult realisable(const DesignResult& r) {
+  const Design& d = r.design;
+  struct Field {
+    const char* name;
+    double v;
+    Interval range;
+  };
+  const bool s1 = d.scheme == Scheme::kPosition, s3 = d.scheme == Scheme::kPositionVelocityAcceleration;
+  const Field fields[] = {
+      {"T_m_s", d.T_m_s, kRealisableTime_s},
+      {"K_P", d.K_P, kRealisableGain},
+      {s1 ? "T_P_s" : "K_V", s1 ? d.T_P_s : d.K_V, s1 ? kRealisableTime_s : kRealisableGain},
+      {d.scheme == Scheme::kPositionVelocity ? "T_V_s" : "T_m_s",
+       d.scheme == Scheme::kPositionVelocity ? d.T_V_s : d.T_m_s, kRealisableTime_s},
+      {s3 ? "K_A" : "K_P", s3 ? d.K_A : d.K_P, kRealisableGain},
+      {s3 ? "T_A_s" : "T_m_s", s3 ? d.T_A_s : d.T_m_s, kRealisableTime_s},
+  };
+  for (const Field& f : fields) {
+    if (!f.range.contains(f.v)) {
+      return fail(DesignStatus::kNotRealisable, f.name, f.v, f.range.lo, f.range.hi,
+                  "the design is not realisable: outside (lower, upper), the range the firmware "
+                  "takes (kRealisableGain, kRealisableTime_s)");
+    }
+  }
+  const double rest[] = {d.I_T_kg_m2, d.k_m, d.X_R, d.T_R_s, d.omega_n_rad_s, d.zeta};
+  const char* rest_names[] = {"I_T_kg_m2", "k_m", "X_R", "T_R_s", "omega_n_rad_s", "zeta"};
+  for (int i = 0; i < 6; ++i) {
+    if (!positive(rest[i])) {
+      return fail(DesignStatus::kNotRealisable, rest_names[i], rest[i], 0, 0,
+                  "the design is not realisable: the result is not a finite positive number");
+    }
+  }
+  return r;
+}
+
 }  // namespace
 
 DesignResult design_gains(const MotorData& m, const DesignSpec& sp) {
@@ -83,7 +120,7 @@ DesignResult design_gains(const MotorData& m, const DesignSpec& sp) {
       d.X_R = d.K_P * sp.k_TP;  // (11)
       d.T_R_s = d.T_P_s;        // (12)
       d.tf_exact = true;        // (9) itself is exact; the omega_n/zeta mapping is approximate
-      return r;
+      return realisable(r);
     }
     case Scheme::kPositionVelocity: {
       if (!has_wn || !has_zeta) {
@@ -102,7 +139,7 @@ DesignResult design_gains(const MotorData& m, const DesignSpec& sp) {
       d.X_R = d.K_P * d.k_TP * d.K_V;                                              // (18)
       const double t_pair = 1.0 / (d.zeta * d.omega_n_rad_s);
       d.T_R_s = d.T_m_s > t_pair ? d.T_m_s : t_pair;                               // (19)
-      return r;
+      return realisable(r);
     }
     case Scheme::kPositionVelocityAcceleration: {
       if (!has_wn || !has_zeta) {
@@ -138,7 +175,7 @@ DesignResult design_gains(const MotorData& m, const DesignSpec& sp) {
       d.tf_exact = !(sp.T_A_s > 0) || sp.T_A_s == d.T_m_s;
       const double t_pair = 1.0 / (d.zeta * d.omega_n_rad_s);
       d.T_R_s = d.T_A_s > t_pair ? d.T_A_s : t_pair;                               // (23)
-      return r;
+      return realisable(r);
     }
   }
   return fail(DesignStatus::kBadValue, "scheme", static_cast<double>(sp.scheme), 0, 4,

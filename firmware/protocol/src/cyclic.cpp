@@ -96,6 +96,9 @@ CodecStatus unpack_feedback(uint8_t node_id, const Frame& f, Feedback& out) {
   fb.warning_or_limit = (f.data[1] & 0x80u) != 0;
   fb.position_counts = bytes::to_i32(bytes::get_u32(f.data, 2));
   fb.velocity_raw = bytes::to_i16(bytes::get_u16(f.data, 6));
+  // The velocity range is symmetric: 0x8000 is never sent, so a received one is refused (as the
+  // command's setpoint), never wrapped or clamped into a value the drive did not send.
+  if (fb.velocity_raw == -32768) return CodecStatus::kInvalidField;
   out = fb;
   return CodecStatus::kOk;
 }

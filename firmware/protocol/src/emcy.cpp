@@ -31,6 +31,9 @@ bool encode_emcy(uint8_t node_id, const Emergency& e, Frame& out) {
 bool decode_emcy(const Frame& f, uint8_t& node_id, Emergency& out) {
   CobIdParts p;
   if (!split_cob_id(f.id, p) || p.function != FunctionCode::kEmcy || f.len != 8) return false;
+  // Bit 6 of the error register is reserved (always 0, CiA 301): a frame with it set is
+  // malformed and refused, so that every accepted frame re-encodes to the same bytes.
+  if ((f.data[2] & reg::kReserved) != 0) return false;
   Emergency e;
   e.error_code = bytes::get_u16(f.data, 0);
   e.error_register = f.data[2];

@@ -90,8 +90,8 @@ bool encode_heartbeat(uint8_t node_id, NodeState s, Frame& out) {
 bool decode_heartbeat(const Frame& f, Heartbeat& out) {
   CobIdParts p;
   if (!split_cob_id(f.id, p) || p.function != FunctionCode::kHeartbeat || f.len != 1) return false;
-  const uint8_t s = static_cast<uint8_t>(f.data[0] & 0x7Fu);
-  if (!known_state(s)) return false;
+  const uint8_t s = f.data[0];
+  if (!known_state(s)) return false;  // bit 7 set: a node-guarding reply, not a heartbeat
   out = Heartbeat{p.node_id, static_cast<NodeState>(s)};
   return true;
 }

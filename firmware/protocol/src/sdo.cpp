@@ -6,6 +6,8 @@ namespace {
 // Command specifier bytes (CiA 301). Expedited, size indicated: bits 3..2 = 4 - size.
 constexpr uint8_t kCsUploadRequest = 0x40u;      // ccs = 2
 constexpr uint8_t kCsDownloadExpedited = 0x23u;  // ccs = 1, e = 1, s = 1, n = 0
+constexpr uint8_t kCsDownloadNoSize = 0x22u;     // ccs = 1, e = 1, s = 0: size not indicated
+constexpr uint8_t kCsUploadNoSize = 0x42u;       // scs = 2, e = 1, s = 0
 constexpr uint8_t kCsUploadExpedited = 0x43u;    // scs = 2, e = 1, s = 1, n = 0
 constexpr uint8_t kCsDownloadResponse = 0x60u;   // scs = 3
 constexpr uint8_t kCsAbort = 0x80u;              // cs = 4
@@ -47,7 +49,11 @@ bool encode_request(uint8_t node_id, const Message& m, Frame& out) {
       out = base(id, kCsUploadRequest, m.index, m.subindex, 0);
       return true;
     case Kind::kDownloadRequest:
-      if (m.size < 1 || m.size > 4) return false;
+      if (m.size > 4) return false;
+      if (m.size == 0) {  // size not indicated: the four data bytes, the object's size decides
+        out = base(id, kCsDownloadNoSize, m.index, m.subindex, m.data);
+        return true;
+      }
       out = base(id, static_cast<uint8_t>(kCsDownloadExpedited | size_bits(m.size)), m.index,
                  m.subindex, mask_to_size(m.data, m.size));
       return true;
@@ -64,7 +70,11 @@ bool encode_response(uint8_t node_id, const Message& m, Frame& out) {
   const uint32_t id = cob_id(FunctionCode::kSdoTx, node_id);
   switch (m.kind) {
     case Kind::kUploadResponse:
-      if (m.size < 1 || m.size > 4) return false;
+      if (m.size > 4) return false;
+      if (m.size == 0) {
+        out = base(id, kCsUploadNoSize, m.index, m.subindex, m.data);
+        return true;
+      }
       out = base(id, static_cast<uint8_t>(kCsUploadExpedited | size_bits(m.size)), m.index,
                  m.subindex, mask_to_size(m.data, m.size));
       return true;
@@ -97,11 +107,13 @@ DecodeStatus decode_request(uint8_t node_id, const Frame& f, Message& out) {
     const bool size_indicated = (cs & 0x01u) != 0;
     if (!expedited) return DecodeStatus::kUnsupported;     // segmented
     if ((cs & 0x10u) != 0) return DecodeStatus::kInvalid;  // reserved bit
+    if (!size_indicated && (cs & 0x0Cu) != 0) return DecodeStatus::kInvalid;  // n without s
     m.kind = Kind::kDownloadRequest;
     // Expedited without size indication: size 0 = "the object's own size" (CiA 301 allows it).
     m.size = size_indicated ? static_cast<uint8_t>(4u - ((cs >> 2) & 0x03u)) : 0u;
     if (m.size != 0) m.data = mask_to_size(m.data, m.size);
   } else if (ccs == 4u) {
+    if ((cs & 0x1Fu) != 0) return DecodeStatus::kInvalid;  // an abort is exactly 0x80
     m.kind = Kind::kAbort;
   } else if (ccs == 0u || ccs == 3u || ccs == 5u || ccs == 6u) {
     return DecodeStatus::kUnsupported;  // segments, block transfers
@@ -123,13 +135,19 @@ DecodeStatus decode_response(uint8_t node_id, const Frame& f, Message& out) {
   fill_common(f, m);
   if (scs == 2u) {
     if ((cs & 0x02u) == 0) return DecodeStatus::kUnsupported;  // segmented upload
+    if ((cs & 0x10u) != 0) return DecodeStatus::kInvalid;      // reserved bit
+    const bool size_indicated = (cs & 0x01u) != 0;
+    if (!size_indicated && (cs & 0x0Cu) != 0) return DecodeStatus::kInvalid;  // n without s
     m.kind = Kind::kUploadResponse;
-    m.size = (cs & 0x01u) != 0 ? static_cast<uint8_t>(4u - ((cs >> 2) & 0x03u)) : 4u;
-    m.data = mask_to_size(m.data, m.size);
+    // Size not indicated: size 0, the four data bytes as sent (the object's size decides).
+    m.size = size_indicated ? static_cast<uint8_t>(4u - ((cs >> 2) & 0x03u)) : 0u;
+    if (m.size != 0) m.data = mask_to_size(m.data, m.size);
   } else if (scs == 3u) {
+    if ((cs & 0x1Fu) != 0) return DecodeStatus::kInvalid;  // exactly 0x60
     m.kind = Kind::kDownloadResponse;
     m.data = 0;
   } else if (scs == 4u) {
+    if ((cs & 0x1Fu) != 0) return DecodeStatus::kInvalid;  // exactly 0x80
     m.kind = Kind::kAbort;
   } else if (scs == 0u || scs == 1u || scs == 5u || scs == 6u) {
     return DecodeStatus::kUnsupported;

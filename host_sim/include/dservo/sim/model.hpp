@@ -108,7 +108,11 @@ struct ArmModel {
   int dof() const { return static_cast<int>(joints.size()); }
 };
 
-/// Reads and validates a model file. Throws ModelError naming file, line, field and rule.
+/// Reads and validates a model file. The error contract of both readers: a model is returned
+/// only if every field is within its rule (model_rules.hpp); anything else, including a file
+/// that cannot be read, a directory, YAML syntax, a duplicate or non-scalar key and a value of
+/// the wrong type, throws ModelError whose what() starts with the file name (and line) and
+/// names the field. No other exception leaves these functions (std::bad_alloc aside).
 ArmModel load_model_file(const std::string& path);
 /// Same, from text; `name_for_errors` stands for the file name in messages.
 ArmModel load_model_string(const std::string& yaml_text, const std::string& name_for_errors);

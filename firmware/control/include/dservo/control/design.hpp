@@ -57,6 +57,18 @@ struct Design {
   bool tf_exact = true;  // (9)/(13)/(20) hold exactly (scheme 1: approximation, T_P >> T_m)
 };
 
+// What the firmware can realise: every gain K_P, K_V, K_A and every time constant (T_m and the
+// PI zeros T_P, T_V, T_A) of a design lies in these closed ranges. design_gains refuses a
+// result outside them (kNotRealisable), the firmware configuration refuses given gains
+// outside them, and make_servo_config converts only what they admit.
+struct Interval {
+  double lo;
+  double hi;
+  constexpr bool contains(double x) const { return x == x && x >= lo && x <= hi; }
+};
+inline constexpr Interval kRealisableGain{1e-9, 1e9};
+inline constexpr Interval kRealisableTime_s{1e-6, 100.0};
+
 enum class DesignStatus : uint8_t {
   kOk,
   kBadValue,       // a field is NaN, infinite, or outside (lower, upper)
@@ -64,6 +76,7 @@ enum class DesignStatus : uint8_t {
   kXrTooSmall,     // scheme 3: X_R <= omega_n^2 / k_m would need K_A k_TA <= 0 (25)
   kOverdetermined, // scheme 1 given both omega_n and zeta
   kUnderdetermined,
+  kNotRealisable,  // a result (field) is not finite or outside kRealisableGain / kRealisableTime_s
 };
 
 // What went wrong, for a message a person can act on: field, the value, the allowed range.

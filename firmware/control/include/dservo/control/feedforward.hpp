@@ -16,6 +16,34 @@
 
 namespace dservo::control {
 
+// 1 - exp(-x) for x >= 0, the feedforward lag's coefficient at x = period/T_P, without libm and
+// for every x: a series where x is small (no cancellation), else exp(-x) from exp(-x/2^k)
+// squared k times. Always in [0, 1): no value of the period or T_P can make it blow up.
+constexpr double one_minus_exp_neg(double x) {
+  if (!(x > 0)) return 0;
+  if (x < 0.5) {
+    double term = x, sum = 0;
+    for (int n = 1; n < 30; ++n) {
+      sum += term;
+      term *= -x / (n + 1);
+    }
+    return sum;
+  }
+  int k = 0;
+  double y = x;
+  while (y > 0.5 && k < 2000) {
+    y *= 0.5;
+    ++k;
+  }
+  double e = 1, term = 1;  // exp(-y), y <= 0.5
+  for (int n = 1; n < 30; ++n) {
+    term *= -y / n;
+    e += term;
+  }
+  for (int i = 0; i < k; ++i) e *= e;
+  return 1 - e;
+}
+
 template <class S>
 struct Reference {
   typename S::angle theta_d_rad{};

@@ -124,19 +124,40 @@ struct QGain {
   int32_t mant = 0;
   int32_t shift = 0;
 
+  // The exponent range: |value| in [2^30 * 2^-kMaxShift, (2^31 - 1) * 2^kMaxShift], about
+  // [6.2e-52, 3.4e69]. from_double saturates beyond it (inf included) and flushes below it
+  // toward 0; NaN gives 0. Configuration code refuses such values before converting them
+  // (make_servo_config), so saturation is the last line, never the design.
+  static constexpr int kMaxShift = 200;
+  static constexpr double max_value() {
+    double v = 2147483647.0;
+    for (int i = 0; i < kMaxShift; ++i) v *= 2.0;
+    return v;
+  }
+  static constexpr double min_normal() {
+    double v = 1073741824.0;
+    for (int i = 0; i < kMaxShift; ++i) v *= 0.5;
+    return v;
+  }
+
   static constexpr QGain from_double(double g) {
     QGain q;
     if (!(g == g) || g == 0.0) return q;
     double m = g < 0 ? -g : g;
     int s = 0;
     // Normalise m into [2^30, 2^31): 31 significant bits, sign kept separately.
-    while (m < 1073741824.0 && s < 200) {
+    while (m < 1073741824.0 && s < kMaxShift) {
       m *= 2.0;
       ++s;
     }
-    while (m >= 2147483648.0 && s > -200) {
+    while (m >= 2147483648.0 && s > -kMaxShift) {
       m *= 0.5;
       --s;
+    }
+    if (m >= 2147483648.0) {  // beyond the exponent range (or inf): saturate, never convert
+      q.mant = g < 0 ? -INT32_MAX : INT32_MAX;
+      q.shift = s;
+      return q;
     }
     int64_t r = static_cast<int64_t>(m + 0.5);
     if (r > INT32_MAX) {  // rounding carried into bit 31

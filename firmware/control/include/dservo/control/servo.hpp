@@ -81,11 +81,31 @@ struct ServoConfigResult {
 };
 
 namespace detail {
-// A gain must be finite and, in fixed point, representable (QGain keeps 31 significant bits
-// for any magnitude; only NaN/inf and exponents beyond +-200 are refused).
-constexpr bool gain_ok(double g) { return is_finite(g) && (g == 0 || (g > -1e30 && g < 1e30)); }
+// What the scalar set's gain type represents with its meaning intact: finite, and in fixed
+// point within QGain's exponent range, in float within float's normal range. Every value
+// make_servo_config converts into S::gain passes this first (one validator per set, on the
+// values the set actually converts).
+template <class S>
+constexpr bool gain_representable(double g) {
+  if (!is_finite(g)) return false;
+  const double a = g < 0 ? -g : g;
+  if (a == 0) return true;
+  if constexpr (S::kFixed) {
+    return a >= QGain::min_normal() && a <= QGain::max_value();
+  } else if constexpr (sizeof(typename S::real) < sizeof(double)) {
+    return a >= 1e-30 && a <= 1e30;  // float: a margin of 1e8 to its range for the products
+  } else {
+    return a >= 1e-290 && a <= 1e290;
+  }
+}
 }  // namespace detail
 
+// Preconditions checked here, one by one (the first failure names its field): period in
+// (0, 1] s; v_max_V > 0 (in fixed point below half the voltage range: headroom for p + I +
+// bias); the scheme's gains in kRealisableGain and time constants in kRealisableTime_s, the
+// transducer constants in kRealisableGain, the disturbance gain finite and representable;
+// the filter's k1, k2 > 0 and finite; and every derived coefficient (PI products, filter
+// matrix, feedforward c0..c3 and lag) representable in S::gain.
 template <class S>
 ServoConfigResult<S> make_servo_config(const Design& d, const ServoOptions& o) {
   using G = typename S::gain;
@@ -94,6 +114,16 @@ ServoConfigResult<S> make_servo_config(const Design& d, const ServoOptions& o) {
     r.status = s;
     r.field = f;
     return r;
+  };
+  bool gains_ok = true;
+  const char* bad_gain = "";
+  // Converts one value, remembering the first that the set cannot represent.
+  auto to_gain = [&gains_ok, &bad_gain](double v, const char* name) {
+    if (gains_ok && !detail::gain_representable<S>(v)) {
+      gains_ok = false;
+      bad_gain = name;
+    }
+    return from_real<G>(v);
   };
   if (!is_finite(o.period_s) || !(o.period_s > 0) || o.period_s > 1.0) {
     return bad(ServoConfigStatus::kBadPeriod, "period_s");
@@ -104,67 +134,99 @@ ServoConfigResult<S> make_servo_config(const Design& d, const ServoOptions& o) {
       return bad(ServoConfigStatus::kBadLimit, "v_max_V");
     }
   }
-  const double gains[] = {d.K_P, d.T_P_s, d.K_V, d.T_V_s, d.K_A, d.T_A_s, d.k_TP, d.k_TV, d.k_TA,
-                          o.disturbance_V_per_Nm};
-  for (double g : gains) {
-    if (!detail::gain_ok(g)) return bad(ServoConfigStatus::kBadGain, "gain");
+  struct Named {
+    const char* name;
+    double v;
+    Interval range;
+  };
+  const bool s1 = d.scheme == Scheme::kPosition, s2 = d.scheme == Scheme::kPositionVelocity,
+             s3 = d.scheme == Scheme::kPositionVelocityAcceleration;
+  if (!s1 && !s2 && !s3) return bad(ServoConfigStatus::kBadGain, "scheme");
+  const Named used[] = {
+      {"K_P", d.K_P, kRealisableGain},
+      {"k_TP", d.k_TP, kRealisableGain},
+      {s1 ? "T_P_s" : "K_V", s1 ? d.T_P_s : d.K_V, s1 ? kRealisableTime_s : kRealisableGain},
+      {s1 ? "k_TP" : "k_TV", s1 ? d.k_TP : d.k_TV, kRealisableGain},
+      {s2 ? "T_V_s" : (s3 ? "K_A" : "K_P"), s2 ? d.T_V_s : (s3 ? d.K_A : d.K_P),
+       s2 ? kRealisableTime_s : kRealisableGain},
+      {s3 ? "T_A_s" : "K_P", s3 ? d.T_A_s : d.K_P, s3 ? kRealisableTime_s : kRealisableGain},
+      {s3 ? "k_TA" : "K_P", s3 ? d.k_TA : d.K_P, kRealisableGain},
+  };
+  for (const Named& n : used) {
+    if (!n.range.contains(n.v)) return bad(ServoConfigStatus::kBadGain, n.name);
+  }
+  if (o.feedforward) {
+    // The feedforward also converts the motor's k_m (and scheme 1's T_m).
+    if (!is_finite(d.k_m) || !(d.k_m > 0)) return bad(ServoConfigStatus::kBadGain, "k_m");
+    if (s1 && !kRealisableTime_s.contains(d.T_m_s)) return bad(ServoConfigStatus::kBadGain, "T_m_s");
+  }
+  if (!detail::gain_representable<S>(o.disturbance_V_per_Nm)) {
+    return bad(ServoConfigStatus::kBadGain, "disturbance_V_per_Nm");
   }
   ServoConfig<S>& c = r.config;
   c.scheme = d.scheme;
   const double T = o.period_s;
+  const auto pi = [&](double K, double T_s, const char* kp_name, const char* ki_name) {
+    PiConfig<S> p = make_pi_config<S>(K, T_s, T, -o.v_max_V, o.v_max_V);
+    to_gain(K * T_s, kp_name);
+    to_gain(K * T, ki_name);
+    return p;
+  };
   switch (d.scheme) {
     case Scheme::kPosition:
-      c.s1.k_TP = from_real<G>(d.k_TP);
-      c.s1.pi = make_pi_config<S>(d.K_P, d.T_P_s, T, -o.v_max_V, o.v_max_V);
+      c.s1.k_TP = to_gain(d.k_TP, "k_TP");
+      c.s1.pi = pi(d.K_P, d.T_P_s, "K_P T_P", "K_P period");
       break;
     case Scheme::kPositionVelocity:
-      c.s2.k_TP = from_real<G>(d.k_TP);
-      c.s2.k_TV = from_real<G>(d.k_TV);
-      c.s2.K_P = from_real<G>(d.K_P);
-      c.s2.pi = make_pi_config<S>(d.K_V, d.T_V_s, T, -o.v_max_V, o.v_max_V);
+      c.s2.k_TP = to_gain(d.k_TP, "k_TP");
+      c.s2.k_TV = to_gain(d.k_TV, "k_TV");
+      c.s2.K_P = to_gain(d.K_P, "K_P");
+      c.s2.pi = pi(d.K_V, d.T_V_s, "K_V T_V", "K_V period");
       break;
     case Scheme::kPositionVelocityAcceleration:
-      c.s3.k_TP = from_real<G>(d.k_TP);
-      c.s3.k_TV = from_real<G>(d.k_TV);
-      c.s3.k_TA = from_real<G>(d.k_TA);
-      c.s3.K_P = from_real<G>(d.K_P);
-      c.s3.K_V = from_real<G>(d.K_V);
-      c.s3.pi = make_pi_config<S>(d.K_A, d.T_A_s, T, -o.v_max_V, o.v_max_V);
+      c.s3.k_TP = to_gain(d.k_TP, "k_TP");
+      c.s3.k_TV = to_gain(d.k_TV, "k_TV");
+      c.s3.k_TA = to_gain(d.k_TA, "k_TA");
+      c.s3.K_P = to_gain(d.K_P, "K_P");
+      c.s3.K_V = to_gain(d.K_V, "K_V");
+      c.s3.pi = pi(d.K_A, d.T_A_s, "K_A T_A", "K_A period");
       break;
   }
-  const bool svf_given = o.svf.k1 > 0 && o.svf.k2 > 0;
+  const bool svf_given = o.svf.k1 > 0 && o.svf.k2 > 0 && is_finite(o.svf.k1) && is_finite(o.svf.k2);
   if ((o.svf.k1 != 0 || o.svf.k2 != 0) && !svf_given) return bad(ServoConfigStatus::kBadSvf, "svf");
   if (!svf_given && (d.scheme == Scheme::kPositionVelocityAcceleration ||
                      o.velocity == VelocitySource::kFilter)) {
     return bad(ServoConfigStatus::kSvfMissing, "svf");
   }
   if (svf_given) {
+    double m[4] = {0, 0, 0, 0}, l[2] = {0, 0};
+    detail::svf_discretise(o.svf.k1 * o.svf.k2, o.svf.k1, T, m, l);
+    const char* names[] = {"svf m11", "svf m12", "svf m21", "svf m22", "svf l1", "svf l2"};
+    for (int i = 0; i < 4; ++i) to_gain(m[i], names[i]);
+    for (int i = 0; i < 2; ++i) to_gain(l[i], names[4 + i]);
+    to_gain(o.svf.k1 * o.svf.k2, "svf omega_nf^2");
+    to_gain(o.svf.k1, "svf k1");
+    if (!gains_ok) return bad(ServoConfigStatus::kBadSvf, bad_gain);
     c.svf = make_svf_config<S>(o.svf, T);
     c.svf_on = true;
   }
   c.velocity_from_svf = o.velocity == VelocitySource::kFilter;
 
   const FeedforwardDesign f = feedforward_design(d);
-  c.ff.c0 = from_real<G>(f.c0);
+  c.ff.c0 = to_gain(f.c0, "k_TP");
   c.ff_on = o.feedforward;
   if (o.feedforward) {
-    c.ff.c1 = from_real<G>(f.c1);
-    c.ff.c2 = from_real<G>(f.c2);
-    c.ff.c3 = from_real<G>(f.c3);
+    c.ff.c1 = to_gain(f.c1, "feedforward c1");
+    c.ff.c2 = to_gain(f.c2, "feedforward c2");
+    c.ff.c3 = to_gain(f.c3, "feedforward c3");
     if (f.lag_T_s > 0) {
       c.ff.lag = true;
-      // 1 - exp(-T/T_P) by its series; T/T_P < 1 here (T_P > T_m >> period in practice).
-      const double x = T / f.lag_T_s;
-      double term = x, sum = 0;
-      for (int n = 1; n < 30; ++n) {
-        sum += term;
-        term *= -x / (n + 1);
-      }
-      c.ff.lag_alpha = from_real<G>(sum);
+      c.ff.lag_alpha = to_gain(one_minus_exp_neg(T / f.lag_T_s), "feedforward lag");
     }
   }
   c.d_on = o.disturbance_V_per_Nm != 0;
-  c.d_gain = from_real<G>(o.disturbance_V_per_Nm);
+  c.d_gain = to_gain(o.disturbance_V_per_Nm, "disturbance_V_per_Nm");
+  if (!gains_ok) return bad(ServoConfigStatus::kBadGain, bad_gain);
   return r;
 }
 

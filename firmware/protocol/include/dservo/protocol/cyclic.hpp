@@ -130,7 +130,10 @@ CodecStatus encode_drive_status(uint8_t node_id, const DriveStatus& st, E2ESende
                                 Frame& out);
 CodecStatus encode_command(uint8_t node_id, const Command& cmd, E2ESender& sender, Frame& out);
 
-// Unpack without E2E checking (tools, logs, tests): checks id and length only.
+// Unpack without E2E checking (tools, logs, tests): checks id, length and the fields' reserved
+// values, which are refused (kInvalidField): TPDO1 velocity 0x8000, TPDO2 byte 1 bits 4..7,
+// RPDO1 setpoint kind 2..15 and setpoint 0x8000. Every frame these accept round-trips: the
+// encoder, given the decoded value and the frame's alive counter, writes the same bytes.
 CodecStatus unpack_feedback(uint8_t node_id, const Frame& f, Feedback& out);
 CodecStatus unpack_drive_status(uint8_t node_id, const Frame& f, DriveStatus& out);
 CodecStatus unpack_command(uint8_t node_id, const Frame& f, Command& out);

@@ -60,7 +60,9 @@ struct Emergency {
 };
 
 bool encode_emcy(uint8_t node_id, const Emergency& e, Frame& out);  // false: invalid node id
-// False unless id is 0x081..0x0FF and len == 8. Writes the sender's node id.
+// False unless id is 0x081..0x0FF, len == 8 and the reserved bit 6 of the error register is 0
+// (encode_emcy never sets it). Writes the sender's node id. Every accepted frame round-trips:
+// encode_emcy(node_id, out) gives the same bytes.
 bool decode_emcy(const Frame& f, uint8_t& node_id, Emergency& out);
 
 }  // namespace dservo::protocol::emcy

@@ -88,8 +88,10 @@ struct Heartbeat {
   uint8_t node_id = 0;
   NodeState state = NodeState::kInitialising;
 };
-// False unless id is 0x701..0x77F, len == 1 and bit 0..6 of byte 0 is a known state. Bit 7 is
-// the node guarding toggle bit, which a heartbeat keeps 0; it is ignored here.
+// False unless id is 0x701..0x77F, len == 1 and byte 0 is a known state. Bit 7 is the node
+// guarding toggle bit, which a heartbeat keeps 0 (CiA 301); a frame with it set is a
+// node-guarding reply, which this profile does not use, and is refused. Every accepted frame
+// round-trips through encode_heartbeat.
 bool decode_heartbeat(const Frame& f, Heartbeat& out);
 
 // Producer: object 0x1017 producer heartbeat time in ms (0 = disabled). Time is injected as a

@@ -56,11 +56,19 @@ struct Message {
   uint16_t index = 0;
   uint8_t subindex = 0;
   uint8_t size = 0;   // 1..4 data bytes for download request / upload response, else 0;
-                      // a decoded download without size indication has size 0
+                      // 0 there: size not indicated (command specifier 0x22 / 0x42), the
+                      // four data bytes as sent, the object's own size decides
   uint32_t data = 0;  // little-endian value, or the abort code for kAbort
 };
 
-// Encoders (false for invalid node id or size outside 1..4 where a size is needed).
+// Encoders (false for invalid node id or size above 4; size 0 encodes "not indicated").
+//
+// Round trip (decode_request / decode_response, then the encoder of the same direction): the
+// same bytes, except the bytes a frame does not define, which the decoder ignores and the
+// encoder writes as 0: bytes 4..7 of an upload request and of a download response, and the
+// data bytes beyond the indicated size. Reserved bits of the command specifier are refused
+// (kInvalid): bit 4 of an expedited download or upload response, the size bits n without the
+// size indicator s, and bits 0..4 of an abort (0x80) and of a download response (0x60).
 bool encode_request(uint8_t node_id, const Message& m, Frame& out);   // COB-ID 0x600 + node
 bool encode_response(uint8_t node_id, const Message& m, Frame& out);  // COB-ID 0x580 + node
 

@@ -1,0 +1,23 @@
+# The textbook two-link planar arm with its 10 kg tip payload (Siciliano, Sciavicco, Villani,
+# Oriolo 2009, ch. 8) on trajectory tra_4: trapezoidal velocity from q = [0, pi/4] to
+# [pi/2, pi/2] rad in 1 s at cruise 3pi/4 and pi/3 rad/s, then hold for 1.5 s; the move starts at
+# t = 0.1 s, after the drives are enabled.
+# Scheme 3 (position + velocity + acceleration, T_A = T_m), omega_n = 10 rad/s, zeta = 0.8, X_R four times omega_n^2/k_m, state variable filter at 200 rad/s, feedforward (29).
+name: textbook-tra4-scheme3-ff
+model: ../models/textbook-2link-payload.yaml
+period_s: 0.001
+duration_s: 2.6
+mode: lockstep
+initial_q_rad: [0.0, 0.7853981633974483]
+controller:
+  scheme: 3
+  omega_n_rad_s: 10.0
+  zeta: 0.8
+  X_R_ratio: 4.0
+  svf: {omega_nf_rad_s: 200.0, zeta_f: 1.0}
+  feedforward: true
+joints:
+  - joint: 1
+    trajectory: {type: trapezoid, q0_rad: 0.0, q1_rad: 1.5707963267948966, t0_s: 0.1, duration_s: 1.0, cruise_rad_s: 2.356194490192345}
+  - joint: 2
+    trajectory: {type: trapezoid, q0_rad: 0.7853981633974483, q1_rad: 1.5707963267948966, t0_s: 0.1, duration_s: 1.0, cruise_rad_s: 1.0471975511965976}

@@ -1,0 +1,103 @@
+#!/usr/bin/env python3
+"""Writes the generated part of the seed corpus (tests/fuzz/corpus/): valid frames of every
+kind in the byte format each frame harness reads (fuzz_support.hpp, Bytes::frame), the
+shipped YAML files for the readers, and a few tables. Run from the repository root:
+    python3 tests/fuzz/make_seeds.py
+The regression inputs of findings (corpus/*/regress-*) are kept by hand, not generated."""
+import os
+import random
+import shutil
+import struct
+
+ROOT = os.path.dirname(os.path.abspath(__file__))
+CORPUS = os.path.join(ROOT, "corpus")
+REPO = os.path.dirname(os.path.dirname(ROOT))
+
+
+def crc8(data):
+    crc = 0xFF
+    for b in data:
+        crc ^= b
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+    return crc ^ 0xFF
+
+
+def frame(can_id, data, length=None):
+    data = list(data) + [0] * (8 - len(data))
+    return struct.pack("<HB", can_id, len(data) if length is None else length) + bytes(data[:8])
+
+
+def sealed(can_id, payload):
+    """An E2E-protected frame: payload from byte 1 on; byte 0 gets the CRC."""
+    data_id = 0xD000 | can_id
+    body = list(payload)
+    crc = crc8([data_id & 0xFF, data_id >> 8] + body)
+    return frame(can_id, [crc] + body, 1 + len(body))
+
+
+def write(harness, name, blob):
+    d = os.path.join(CORPUS, harness)
+    os.makedirs(d, exist_ok=True)
+    with open(os.path.join(d, name), "wb") as f:
+        f.write(blob)
+
+
+def main():
+    rnd = random.Random(12)
+    # NMT, SYNC, heartbeat: a start, a reset, SYNCs with counters, heartbeats of each state.
+    seq = bytes([5, 3]) + struct.pack("<I", 1000)
+    for cs in (0x01, 0x02, 0x80, 0x81, 0x82):
+        seq += bytes([0]) + frame(0x000, [cs, 5]) + bytes([10])
+    for c in (1, 2, 240):
+        seq += bytes([0]) + frame(0x080, [c]) + bytes([10])
+    for st in (0x00, 0x04, 0x05, 0x7F):
+        seq += bytes([0]) + frame(0x705, [st]) + bytes([200])
+    write("fuzz_nmt", "seed-sequence", seq)
+    write("fuzz_nmt", "seed-sync-no-counter", bytes([0, 0, 0, 0, 0, 0]) + bytes([0]) + frame(0x080, [], 0) + bytes([1]))
+    # EMCY: a few error codes and registers.
+    emcy = b""
+    for code, reg in ((0x8130, 0x11), (0x2310, 0x03), (0xFF00, 0x81), (0x0000, 0x00)):
+        emcy += bytes([0]) + frame(0x081, [code & 0xFF, code >> 8, reg, 1, 2, 3, 4, 5])
+    write("fuzz_emcy", "seed-codes", emcy)
+    # SDO: uploads and downloads of dictionary objects, responses, an abort.
+    sdo = bytes([1])
+    for cs, idx, sub, val in ((0x40, 0x1000, 0, 0), (0x2F, 0x6060, 0, 0xFF), (0x2B, 0x1017, 0, 250),
+                              (0x23, 0x2012, 0, 20000), (0x22, 0x2011, 0, 1000), (0x80, 0x1017, 0, 0x05040000)):
+        sdo += bytes([1]) + frame(0x601, [cs, idx & 0xFF, idx >> 8, sub] + list(struct.pack("<I", val)))
+    for cs in (0x43, 0x4B, 0x60, 0x80):
+        sdo += bytes([2]) + frame(0x581, [cs, 0x17, 0x10, 0, 100, 0, 0, 0])
+    write("fuzz_sdo", "seed-transfers", sdo)
+    # Cyclic: a TPDO1 stream with consecutive counters, TPDO2 changes, RPDO1 commands.
+    cyc = bytes([3, 2])
+    for k in range(20):
+        pos = struct.pack("<i", 1000 * k - 7000)
+        vel = struct.pack("<h", 300 * k - 3000)
+        cyc += bytes([0]) + sealed(0x183, [(k % 15) | (4 << 4)] + list(pos) + list(vel))
+        if k % 5 == 0:
+            cyc += bytes([1]) + sealed(0x283, [(k // 5) % 15, 0x37, 0x02, 0xFF, 0, 0])
+        cyc += bytes([2]) + sealed(0x203, [(k % 15)] + [0x0F, 0x00] + list(struct.pack("<h", 50 * k)))
+    write("fuzz_cyclic", "seed-streams", cyc)
+    # CiA 402: the enabling sequence, a quick stop, a fault and its reset.
+    cia = struct.pack("<HB", 0x0237, 4)
+    for b, cw in ((0x51, 0x0000), (0x51, 0x0006), (0x51, 0x0007), (0x51, 0x000F), (0x51, 0x0002),
+                  (0x71, 0x0000), (0x5F, 0x000F), (0x51, 0x0000), (0x51, 0x0080), (0x51, 0x0006)):
+        cia += bytes([b]) + struct.pack("<H", cw)
+    write("fuzz_cia402", "seed-sequences", cia)
+    # Servo: random configurations and inputs.
+    for i in range(6):
+        write("fuzz_servo", f"seed-random-{i}", bytes(rnd.randrange(256) for _ in range(400)))
+    # Readers: the shipped files.
+    for src, harness in (("firmware/app/examples", "fuzz_fw_config"), ("host_sim/scenarios", "fuzz_scenario"),
+                         ("host_sim/models", "fuzz_model")):
+        for name in sorted(os.listdir(os.path.join(REPO, src))):
+            if name.endswith(".yaml"):
+                d = os.path.join(CORPUS, harness)
+                os.makedirs(d, exist_ok=True)
+                shutil.copyfile(os.path.join(REPO, src, name), os.path.join(d, "seed-" + name))
+    write("fuzz_ff_table", "seed-table", bytes([1]) + b"# planned\nt_s,d_Nm\n0,0.5\n0.001,-1.25\n0.002,3\n")
+    write("fuzz_ff_table", "seed-crlf", bytes([0]) + b"t_s,d_Nm\r\n0,1e3\r\n0.0001,-1e4\r\n")
+
+
+if __name__ == "__main__":
+    main()

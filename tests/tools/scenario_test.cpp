@@ -1,0 +1,132 @@
+// The scenario reader: every value is checked where it is read, against the ranges of what
+// consumes it downstream (the model's joint limits, the firmware configuration's ranges, the
+// simulator), and every refusal is a ScenarioError naming the scenario file, line and field.
+// No foreign exception (yaml-cpp, std::filesystem) escapes.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "config.hpp"
+#include "scenario.hpp"
+
+namespace dservo::tools {
+namespace {
+
+// A scenario beside the shipped ones, so that `model: ../models/...` resolves.
+const std::string kFile = std::string(DSERVO_SOURCE_DIR) + "/host_sim/scenarios/test.yaml";
+
+const char* kGood = R"(name: t
+model: ../models/puma560.yaml
+period_s: 0.001
+duration_s: 1.0
+mode: lockstep
+controller: {scheme: 2, omega_n_rad_s: 10, zeta: 0.8}
+joints:
+  - joint: 1
+    trajectory: {q0_rad: 0, q1_rad: 1, duration_s: 1}
+)";
+
+std::string error_of(const std::string& text) {
+  try {
+    (void)parse_scenario(text, kFile);
+  } catch (const ScenarioError& e) {
+    return e.what();
+  } catch (const std::exception& e) {
+    return std::string("foreign exception: ") + e.what();
+  }
+  return "(accepted)";
+}
+
+std::string with(const std::string& from, const std::string& to) {
+  std::string t = kGood;
+  const auto at = t.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  return t.replace(at, from.size(), to);
+}
+
+TEST(ScenarioReader, GoodScenarioIsAccepted) {
+  const Scenario s = parse_scenario(kGood, kFile);
+  EXPECT_EQ(s.model_dof, 6);
+  ASSERT_EQ(s.joints.size(), 1u);
+  EXPECT_EQ(s.joint_lines[0], 8);
+}
+
+TEST(ScenarioReader, WrongTypesNameFileLineAndField) {
+  EXPECT_EQ(error_of(with("mode: lockstep", "mode: [lockstep]")).rfind(kFile + ":5: mode: = [...]: allowed lockstep | realtime", 0), 0u)
+      << error_of(with("mode: lockstep", "mode: [lockstep]"));
+  EXPECT_EQ(error_of(with("name: t", "name: [t]")).rfind(kFile + ":1: name: = [...]: must be a text", 0), 0u)
+      << error_of(with("name: t", "name: [t]"));
+  EXPECT_EQ(error_of(with("period_s: 0.001", "period_s: {a: 1}")).rfind(kFile + ":3: period_s: {...} must be a number", 0), 0u)
+      << error_of(with("period_s: 0.001", "period_s: {a: 1}"));
+  EXPECT_NE(error_of(std::string(kGood) + "controller2: {scalar: [fixed]}\n").find("unknown key"), std::string::npos);
+  EXPECT_NE(error_of(with("scheme: 2,", "scheme: 2, scalar: [fixed],")).find("controller.scalar: = [...]: allowed double | fixed | float"),
+            std::string::npos)
+      << error_of(with("scheme: 2,", "scheme: 2, scalar: [fixed],"));
+}
+
+TEST(ScenarioReader, ComplexAndDuplicateKeysAreRefused) {
+  const std::string cx = error_of(std::string(kGood) + "? [a]\n: 1\n");
+  EXPECT_EQ(cx.rfind(kFile + ":10: (key): a key must be a plain name", 0), 0u) << cx;
+  const std::string dup = error_of(std::string(kGood) + "mode: realtime\n");
+  EXPECT_EQ(dup.rfind(kFile + ":10: mode: duplicate key (first given on line 5)", 0), 0u) << dup;
+}
+
+TEST(ScenarioReader, FilesystemErrorsAreScenarioErrors) {
+  const std::string long_model = error_of(with("../models/puma560.yaml", std::string(5000, 'x') + ".yaml"));
+  EXPECT_EQ(long_model.rfind(kFile + ":2: model: no such file", 0), 0u) << long_model;
+  EXPECT_NE(long_model.find("File name too long"), std::string::npos) << long_model;
+  const std::string dir_model = error_of(with("../models/puma560.yaml", "../models"));
+  EXPECT_NE(dir_model.find("is a directory, not a model file"), std::string::npos) << dir_model;
+  try {
+    (void)load_scenario(std::string(DSERVO_SOURCE_DIR) + "/host_sim/scenarios");
+    FAIL() << "a directory was read as a scenario";
+  } catch (const ScenarioError& e) {
+    EXPECT_NE(std::string(e.what()).find("host_sim/scenarios: is a directory, not a scenario file"), std::string::npos) << e.what();
+  }
+}
+
+TEST(ScenarioReader, InitialAnglesMustBeFiniteAndInsideTheJointLimits) {
+  const std::string nan = error_of(std::string(kGood) + "initial_q_rad: [.nan, .inf, 0, 0, 0, 0]\n");
+  EXPECT_EQ(nan.rfind(kFile + ":10: initial_q_rad[0]: = nan: allowed [", 0), 0u) << nan;
+  const std::string big = error_of(std::string(kGood) + "initial_q_rad: [0, 1e300, 0, 0, 0, 0]\n");
+  EXPECT_EQ(big.rfind(kFile + ":10: initial_q_rad[1]: = 1e+300: allowed [", 0), 0u) << big;
+  const std::string count = error_of(std::string(kGood) + "initial_q_rad: [0, 0]\n");
+  EXPECT_NE(count.find("initial_q_rad: has 2 entries, the model has 6 joints"), std::string::npos) << count;
+}
+
+TEST(ScenarioReader, PeriodIsCheckedAgainstTheFirmwaresRange) {
+  const std::string e = error_of(with("period_s: 0.001", "period_s: 5e-5"));
+  EXPECT_EQ(e.rfind(kFile + ":3: period_s: = 5e-05: allowed [0.0001, 0.1]", 0), 0u) << e;
+  EXPECT_EQ(app::range::kPeriod_s.lo, 1e-4);  // the bound above is the firmware's own
+}
+
+TEST(ScenarioReader, TrajectoryTimingAndTheSpeedLimitItNeedsAreChecked) {
+  const std::string tiny = error_of(with("duration_s: 1}", "duration_s: 1e-9}"));
+  EXPECT_EQ(tiny.rfind(kFile + ":9: joints[0].trajectory.duration_s: = 1e-09: allowed [0.001,", 0), 0u) << tiny;
+  // Within the firmware's duration range but too fast for its speed limit range.
+  const std::string fast = error_of(with("q1_rad: 1, duration_s: 1}", "q1_rad: 2.7, duration_s: 0.001}"));
+  EXPECT_NE(fast.find("joints[0].trajectory.duration_s: = 0.001: the move needs a speed limit of 10125 rad/s"), std::string::npos) << fast;
+}
+
+TEST(ScenarioReader, TargetsOutsideTheJointLimitsAreRefused) {
+  const std::string e = error_of(with("q1_rad: 1,", "q1_rad: 4,"));
+  EXPECT_EQ(e.rfind(kFile + ":9: joints[0].trajectory.q1_rad: = 4: allowed [", 0), 0u) << e;
+  const std::string j = error_of(with("joint: 1", "joint: 7"));
+  EXPECT_NE(j.find("joints[0].joint: = 7: allowed [1, 6]"), std::string::npos) << j;
+}
+
+TEST(ScenarioReader, FilterAndDesignRangesAreTheFirmwares) {
+  const std::string e = error_of(with("zeta: 0.8}", "zeta: 0.8, svf: {omega_nf_rad_s: 0.5}}"));
+  EXPECT_NE(e.find("controller.svf.omega_nf_rad_s: = 0.5: allowed [1, 100000]"), std::string::npos) << e;
+}
+
+TEST(ScenarioReader, ShippedScenariosLoad) {
+  for (const auto& f : std::filesystem::directory_iterator(std::string(DSERVO_SOURCE_DIR) + "/host_sim/scenarios")) {
+    EXPECT_NO_THROW((void)load_scenario(f.path().string())) << f.path();
+  }
+}
+
+}  // namespace
+}  // namespace dservo::tools
