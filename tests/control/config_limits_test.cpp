@@ -147,3 +147,17 @@ TEST(DesignLimits, NonFiniteOrUnrealisableResultsAreRefused) {
 }
 
 }  // namespace
+
+namespace {
+// Found by tests/fuzz (fuzz_servo, regress-float-v-max-beyond-float): a limit of 1.2e297 V
+// is finite in double but infinite in float, and the float law then put out NaN.
+TEST(ServoConfigLimits, VoltageLimitMustBeRepresentableInTheSet) {
+  ServoOptions o = options(1e-3);
+  o.v_max_V = 1.2e297;
+  EXPECT_TRUE(make_servo_config<D>(scheme1(1, 1.0), o).ok());
+  const auto r = make_servo_config<Fl>(scheme1(1, 1.0), o);
+  EXPECT_FALSE(r.ok());
+  EXPECT_EQ(r.status, ServoConfigStatus::kBadLimit);
+  EXPECT_FALSE(make_servo_config<F>(scheme1(1, 1.0), o).ok());
+}
+}  // namespace

@@ -20,7 +20,7 @@ function(dservo_add_fuzzer name)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${name} PRIVATE DSERVO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  target_link_libraries(${name} PRIVATE ${F_LIBS} dservo_warnings)
+  target_link_libraries(${name} PRIVATE ${F_LIBS} dservo_protocol dservo_warnings)  # Frame in fuzz_support
   add_dependencies(dservo_fuzzers ${name})
   string(JOIN " " args_line ${F_ARGS})
   file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/${name}.args "${args_line}\n")  # for run-long.sh

@@ -6,6 +6,7 @@
 // signed overflow, no shift out of range, no float-to-int overflow), every output finite and
 // within +-v_max, a non-finite float input rejected without touching the output.
 #include <cmath>
+#include <limits>
 
 #include "dservo/control/servo.hpp"
 #include "fuzz_support.hpp"
@@ -74,7 +75,7 @@ Case make_case(Bytes& in) {
 }
 
 template <class S>
-void run(const Case& c, Bytes in) {
+void run(const Case& c, Bytes in, const char* set) {
   const ctl::ServoConfigResult<S> r = ctl::make_servo_config<S>(c.design, c.options);
   if (!r.ok()) return;
   using ctl::from_real;
@@ -89,7 +90,10 @@ void run(const Case& c, Bytes in) {
     double v[7] = {signal(in, 4000), signal(in, 16000), signal(in, 5e5), signal(in, 8e6),
                    signal(in, 4000), signal(in, 16000), signal(in, 2000)};
     const bool poison = !S::kFixed && (how & 0x0F) == 0x0F;
-    if (poison) v[(how >> 5) % 7] = (how & 0x10) ? NAN : INFINITY;
+    if (poison) {
+      v[(how >> 5) % 7] = (how & 0x10) ? std::numeric_limits<double>::quiet_NaN()
+                                       : std::numeric_limits<double>::infinity();
+    }
     x.ref.theta_d_rad = from_real<typename S::angle>(v[0]);
     x.ref.theta_dot_d_rad_s = from_real<typename S::rate>(v[1]);
     x.ref.theta_ddot_d_rad_s2 = from_real<typename S::accel>(v[2]);
@@ -99,8 +103,11 @@ void run(const Case& c, Bytes in) {
     x.d_hat_Nm = from_real<typename S::torque>(v[6]);
     const ctl::ServoOutput<S> out = ctl::servo_apply(r.config, st, x);
     const double u = ctl::to_real(out.v_c_V);
-    FUZZ_CHECK(std::isfinite(u), "v_c not finite (scheme %d)", int(c.design.scheme));
-    FUZZ_CHECK(std::fabs(u) <= v_max, "|v_c| = %g beyond v_max %g", u, v_max);
+    FUZZ_CHECK(std::isfinite(u), "v_c not finite (%s, scheme %d, step %d; K_P %g K_V %g T_V %g K_A %g T_A %g k_m %g T_m %g; period %g v_max %g ff %d svf %g %g d %g)",
+               set, int(c.design.scheme), k, c.design.K_P, c.design.K_V, c.design.T_V_s, c.design.K_A,
+               c.design.T_A_s, c.design.k_m, c.design.T_m_s, c.options.period_s, c.options.v_max_V,
+               int(c.options.feedforward), c.options.svf.k1, c.options.svf.k2, c.options.disturbance_V_per_Nm);
+    FUZZ_CHECK(std::fabs(u) <= v_max, "|v_c| = %g beyond v_max %g (%s)", u, v_max, set);
     if (poison) FUZZ_CHECK(!out.valid && u == 0, "a non-finite input was not rejected");
     if (!poison) FUZZ_CHECK(out.valid, "a finite input was rejected");
   }
@@ -111,8 +118,8 @@ void run(const Case& c, Bytes in) {
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
   Bytes in(data, size);
   const Case c = make_case(in);
-  run<ctl::FixedScalars>(c, in);
-  run<ctl::FloatScalars<float>>(c, in);
-  run<ctl::FloatScalars<double>>(c, in);
+  run<ctl::FixedScalars>(c, in, "fixed");
+  run<ctl::FloatScalars<float>>(c, in, "float");
+  run<ctl::FloatScalars<double>>(c, in, "double");
   return 0;
 }

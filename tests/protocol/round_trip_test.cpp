@@ -82,15 +82,15 @@ TEST(RoundTrip, FeedbackEveryVelocityStateFlagAndCounter) {
   dp::Frame f = frame(0x183, dp::kFeedbackLen);
   dp::bytes::put_u32(f.data, 2, 0x80000000u);  // INT32_MIN: the full position range is valid
   const auto check = [](const dp::Frame& unsealed, bool expect_ok) {
-    const dp::Frame f = seal(unsealed);
+    const dp::Frame sf = seal(unsealed);
     dp::Feedback fb;
-    const dp::CodecStatus st = dp::unpack_feedback(3, f, fb);
+    const dp::CodecStatus st = dp::unpack_feedback(3, sf, fb);
     EXPECT_EQ(st, expect_ok ? dp::CodecStatus::kOk : dp::CodecStatus::kInvalidField);
     if (st != dp::CodecStatus::kOk) return;
-    dp::E2ESender tx = sender_for(f);
+    dp::E2ESender tx = sender_for(sf);
     dp::Frame g;
     ASSERT_EQ(dp::encode_feedback(3, fb, tx, g), dp::CodecStatus::kOk);
-    EXPECT_EQ(g, f);
+    EXPECT_EQ(g, sf);
   };
   int accepted = 0;
   for (uint32_t v = 0; v <= 0xFFFF; ++v) {
@@ -113,15 +113,15 @@ TEST(RoundTrip, FeedbackEveryVelocityStateFlagAndCounter) {
 TEST(RoundTrip, DriveStatusEveryStatuswordModeAndErrorCode) {
   dp::Frame f = frame(0x282, dp::kDriveStatusLen);
   const auto check = [](const dp::Frame& unsealed, bool expect_ok) {
-    const dp::Frame f = seal(unsealed);
+    const dp::Frame sf = seal(unsealed);
     dp::DriveStatus st;
-    const dp::CodecStatus c = dp::unpack_drive_status(2, f, st);
+    const dp::CodecStatus c = dp::unpack_drive_status(2, sf, st);
     EXPECT_EQ(c, expect_ok ? dp::CodecStatus::kOk : dp::CodecStatus::kInvalidField);
     if (c != dp::CodecStatus::kOk) return;
-    dp::E2ESender tx = sender_for(f);
+    dp::E2ESender tx = sender_for(sf);
     dp::Frame g;
     ASSERT_EQ(dp::encode_drive_status(2, st, tx, g), dp::CodecStatus::kOk);
-    EXPECT_EQ(g, f);
+    EXPECT_EQ(g, sf);
   };
   for (uint32_t w = 0; w <= 0xFFFF; ++w) {
     dp::bytes::put_u16(f.data, 2, static_cast<uint16_t>(w));
@@ -147,15 +147,15 @@ TEST(RoundTrip, DriveStatusEveryStatuswordModeAndErrorCode) {
 TEST(RoundTrip, CommandEveryControlwordKindAndSetpoint) {
   dp::Frame f = frame(0x204, dp::kCommandLen);
   const auto check = [](const dp::Frame& unsealed, bool expect_ok) {
-    const dp::Frame f = seal(unsealed);
+    const dp::Frame sf = seal(unsealed);
     dp::Command c;
-    const dp::CodecStatus st = dp::unpack_command(4, f, c);
+    const dp::CodecStatus st = dp::unpack_command(4, sf, c);
     EXPECT_EQ(st, expect_ok ? dp::CodecStatus::kOk : dp::CodecStatus::kInvalidField);
     if (st != dp::CodecStatus::kOk) return;
-    dp::E2ESender tx = sender_for(f);
+    dp::E2ESender tx = sender_for(sf);
     dp::Frame g;
     ASSERT_EQ(dp::encode_command(4, c, tx, g), dp::CodecStatus::kOk);
-    EXPECT_EQ(g, f);
+    EXPECT_EQ(g, sf);
   };
   for (uint32_t w = 0; w <= 0xFFFF; ++w) {
     dp::bytes::put_u16(f.data, 2, static_cast<uint16_t>(w));

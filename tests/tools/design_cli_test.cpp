@@ -71,7 +71,7 @@ TEST(DesignTool, BadOrMissingInputNamesTheFlagAndRangeWithStatus2) {
       {"--scheme 2 --Ra 10 --kt 2 --kv 2 --Im 0.01 --kr 100 --wn 5 --zeta 0.5", "--b-avg", ">= 0"},
       {"--scheme 2 " + kDrive + "--wn 5", "--zeta", "> 0"},
       {"--scheme 2 --Ra -3 --kt 2 --kv 2 --Im 0.01 --kr 100 --b-avg 50 --wn 5 --zeta 0.5", "--Ra",
-       "> 0"},
+       "outside [1e-06, 1e+06]"},
       {"--scheme 3 " + kDrive + "--wn 10 --zeta 0.7 --xr 100", "--xr", "omega_n^2/k_m = 200"},
       {"--scheme 5 " + kDrive + "--wn 10 --zeta 0.7", "--scheme", "{1,2,3}"},
       {"--scheme 2 " + kDrive + "--wn abc --zeta 0.7", "--wn", ""},

@@ -102,7 +102,7 @@ TEST(PlanTool, BadScenarioNamesFileLineAndField) {
   EXPECT_EQ(WEXITSTATUS(st), 2);
   EXPECT_NE(msg.find("bad.yaml:6"), std::string::npos) << msg;
   EXPECT_NE(msg.find("joints[0].trajectory.duration_s"), std::string::npos) << msg;
-  EXPECT_NE(msg.find("allowed (0"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("allowed [0.001, 3600] (the firmware configuration's range)"), std::string::npos) << msg;
 }
 
 }  // namespace

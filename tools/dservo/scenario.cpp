@@ -47,17 +47,19 @@ struct Ctx {
     }
   }
   double num(const YAML::Node& map, const std::string& where, const std::string& key, double lo,
-             double hi, std::optional<double> dflt, bool open_lo = false) const {
+             double hi, std::optional<double> dflt, bool open_lo = false, const std::string& why = "") const {
     const YAML::Node n = map[key];
     const std::string field = where.empty() ? key : where + "." + key;
     if (!n) {
       if (dflt) return *dflt;
       fail(map, field, fmt::format("required (allowed: {}{}, {}])", open_lo ? "(" : "[", lo, hi));
     }
-    return value(n, field, lo, hi, open_lo);
+    return value(n, field, lo, hi, open_lo, why);
   }
   // One number node (a list element, or the value of a key).
-  double value(const YAML::Node& n, const std::string& field, double lo, double hi, bool open_lo = false) const {
+  // `why` says whose range it is, when it is not this file's own ("the firmware's", ...).
+  double value(const YAML::Node& n, const std::string& field, double lo, double hi, bool open_lo = false,
+               const std::string& why = "") const {
     double v = 0;
     if (!n.IsScalar()) fail(n, field, fmt::format("{} must be a number (allowed: {}{}, {}])", text_of(n), open_lo ? "(" : "[", lo, hi));
     try {
@@ -66,13 +68,13 @@ struct Ctx {
       fail(n, field, fmt::format("'{}' must be a number (allowed: {}{}, {}])", text_of(n), open_lo ? "(" : "[", lo, hi));
     }
     if (!std::isfinite(v) || v > hi || (open_lo ? v <= lo : v < lo)) {
-      fail(n, field, fmt::format("= {}: allowed {}{}, {}]", v, open_lo ? "(" : "[", lo, hi));
+      fail(n, field, fmt::format("= {}: allowed {}{}, {}]{}", v, open_lo ? "(" : "[", lo, hi, why.empty() ? "" : " (" + why + ")"));
     }
     return v;
   }
   double num(const YAML::Node& map, const std::string& where, const std::string& key, app::Range r,
              std::optional<double> dflt, bool open_lo = false) const {
-    return num(map, where, key, r.lo, r.hi, dflt, open_lo);
+    return num(map, where, key, r.lo, r.hi, dflt, open_lo, "the firmware configuration's range");
   }
   std::string str(const YAML::Node& map, const std::string& where, const std::string& key,
                   const std::set<std::string>& allowed, std::optional<std::string> dflt) const {
@@ -220,10 +222,12 @@ Scenario read_scenario(const Ctx& c, const YAML::Node& root) {
     c.only(t, tw, {"type", "q0_rad", "q1_rad", "t0_s", "duration_s", "cruise_rad_s"});
     spec.trajectory.type = c.str(t, tw, "type", {"quintic", "trapezoid"}, std::string("quintic"));
     // Targets inside the model's joint limits (the firmware faults outside them).
-    spec.trajectory.q0_rad = c.num(t, tw, "q0_rad", mj.q_min_rad, mj.q_max_rad, std::nullopt);
-    spec.trajectory.q1_rad = c.num(t, tw, "q1_rad", mj.q_min_rad, mj.q_max_rad, std::nullopt);
+    const std::string limits = fmt::format("joint {}'s limits in the model", spec.joint);
+    spec.trajectory.q0_rad = c.num(t, tw, "q0_rad", mj.q_min_rad, mj.q_max_rad, std::nullopt, false, limits);
+    spec.trajectory.q1_rad = c.num(t, tw, "q1_rad", mj.q_min_rad, mj.q_max_rad, std::nullopt, false, limits);
     spec.trajectory.t0_s = c.num(t, tw, "t0_s", 0, std::min(3600.0, fwr::kTrajectoryStart_s.hi), 0.0);
-    spec.trajectory.duration_s = c.num(t, tw, "duration_s", fwr::kTrajectoryDuration_s.lo, std::min(3600.0, fwr::kTrajectoryDuration_s.hi), std::nullopt);
+    spec.trajectory.duration_s = c.num(t, tw, "duration_s", fwr::kTrajectoryDuration_s.lo, std::min(3600.0, fwr::kTrajectoryDuration_s.hi),
+                                       std::nullopt, false, "the firmware configuration's range");
     if (spec.trajectory.type == "trapezoid") {
       spec.trajectory.cruise_rad_s = c.num(t, tw, "cruise_rad_s", 0, std::min(100.0, fwr::kCruise_rad_s.hi), std::nullopt, true);
       const double dq = std::fabs(spec.trajectory.q1_rad - spec.trajectory.q0_rad) / spec.trajectory.duration_s;
@@ -271,7 +275,8 @@ Scenario read_scenario(const Ctx& c, const YAML::Node& root) {
     for (std::size_t i = 0; i < q.size(); ++i) {
       const sim::Joint& mj = arm.joints[i];
       // The simulator's initial state: finite and inside the joint's limits.
-      s.initial_q_rad.push_back(c.value(q[i], fmt::format("initial_q_rad[{}]", i), mj.q_min_rad, mj.q_max_rad));
+      s.initial_q_rad.push_back(c.value(q[i], fmt::format("initial_q_rad[{}]", i), mj.q_min_rad, mj.q_max_rad, false,
+                                        fmt::format("joint {}'s limits in the model", i + 1)));
     }
   }
   return s;

@@ -77,7 +77,8 @@ CodecStatus encode_feedback(uint8_t node_id, const Feedback& fb, E2ESender& send
   if (!is_valid_node_id(node_id)) return CodecStatus::kInvalidNodeId;
   Frame f = blank(cob_id(FunctionCode::kTpdo1, node_id), kFeedbackLen);
   const uint8_t state_code = static_cast<uint8_t>(static_cast<uint8_t>(fb.state) & 0x07u);
-  f.data[1] = static_cast<uint8_t>((state_code << 4) | (fb.warning_or_limit ? 0x80u : 0x00u));
+  f.data[1] = static_cast<uint8_t>((static_cast<unsigned>(state_code) << 4u) |
+                                   (fb.warning_or_limit ? 0x80u : 0x00u));
   bytes::put_u32(f.data, 2, bytes::from_i32(fb.position_counts));
   // Symmetric range as for every scaled int16 field: -32768 saturates to -32767.
   const int16_t v = fb.velocity_raw < -32767 ? static_cast<int16_t>(-32767) : fb.velocity_raw;

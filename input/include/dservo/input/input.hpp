@@ -95,7 +95,9 @@ inline void scan_keys(const YAML::Node& n, const std::string& path, KeyProblem& 
     std::set<std::string> seen_keys;
     std::vector<std::pair<std::string, int>> first_line;
     for (auto it = n.begin(); it != n.end() && !p.found; ++it) {
-      const YAML::Node& k = it->first;
+      // Copies: it-> yields a temporary pair, a reference to its members would dangle.
+      const YAML::Node k = it->first;
+      const YAML::Node v = it->second;
       const int line = k.Mark().line >= 0 ? k.Mark().line + 1 : 1;
       if (!k.IsScalar()) {
         p = {true, line, path.empty() ? std::string("(key)") : path,
@@ -114,7 +116,7 @@ inline void scan_keys(const YAML::Node& n, const std::string& path, KeyProblem& 
         return;
       }
       first_line.emplace_back(key, line);
-      scan_keys(it->second, field, p);
+      scan_keys(v, field, p);
     }
   } else if (n.IsSequence()) {
     for (std::size_t i = 0; i < n.size() && !p.found; ++i) {

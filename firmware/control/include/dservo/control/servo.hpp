@@ -101,8 +101,8 @@ constexpr bool gain_representable(double g) {
 }  // namespace detail
 
 // Preconditions checked here, one by one (the first failure names its field): period in
-// (0, 1] s; v_max_V > 0 (in fixed point below half the voltage range: headroom for p + I +
-// bias); the scheme's gains in kRealisableGain and time constants in kRealisableTime_s, the
+// (0, 1] s; v_max_V > 0 and, with headroom for p + I + bias, within the set's voltage range
+// (fixed point: below half of it; float: 1e30); the scheme's gains in kRealisableGain and time constants in kRealisableTime_s, the
 // transducer constants in kRealisableGain, the disturbance gain finite and representable;
 // the filter's k1, k2 > 0 and finite; and every derived coefficient (PI products, filter
 // matrix, feedforward c0..c3 and lag) representable in S::gain.
@@ -133,6 +133,8 @@ ServoConfigResult<S> make_servo_config(const Design& d, const ServoOptions& o) {
     if (o.v_max_V >= S::volt::max_value() / 2) {  // headroom for p + I + bias
       return bad(ServoConfigStatus::kBadLimit, "v_max_V");
     }
+  } else if (!detail::gain_representable<S>(o.v_max_V)) {  // float: 1e30, with room for p + I + bias
+    return bad(ServoConfigStatus::kBadLimit, "v_max_V");
   }
   struct Named {
     const char* name;
