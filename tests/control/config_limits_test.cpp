@@ -154,10 +154,33 @@ namespace {
 TEST(ServoConfigLimits, VoltageLimitMustBeRepresentableInTheSet) {
   ServoOptions o = options(1e-3);
   o.v_max_V = 1.2e297;
-  EXPECT_TRUE(make_servo_config<D>(scheme1(1, 1.0), o).ok());
   const auto r = make_servo_config<Fl>(scheme1(1, 1.0), o);
   EXPECT_FALSE(r.ok());
   EXPECT_EQ(r.status, ServoConfigStatus::kBadLimit);
   EXPECT_FALSE(make_servo_config<F>(scheme1(1, 1.0), o).ok());
+  o.v_max_V = 1e200;  // a double still holds it with room for the products
+  EXPECT_TRUE(make_servo_config<D>(scheme1(1, 1.0), o).ok());
+  EXPECT_FALSE(make_servo_config<Fl>(scheme1(1, 1.0), o).ok());
+  o.v_max_V = 1e6;  // and float too
+  EXPECT_TRUE(make_servo_config<Fl>(scheme1(1, 1.0), o).ok());
+}
+}  // namespace
+
+namespace {
+// Found by tests/fuzz (fuzz_servo, regress-svf-beyond-its-discretisation): k2 = 2.2e39 at
+// 0.083 s is finite, but w2 T is beyond what scaling and squaring brings into the series'
+// range, and the "discretised" filter diverged to NaN in double.
+TEST(ServoConfigLimits, FilterWhoseDiscretisationFailsIsRefused) {
+  ServoOptions o = options(0.0831987);
+  o.svf.k1 = 1.06585;
+  o.svf.k2 = 2.21184e39;
+  const auto r = make_servo_config<D>(scheme1(1, 1.0), o);
+  EXPECT_FALSE(r.ok());
+  EXPECT_EQ(r.status, ServoConfigStatus::kBadSvf);
+  EXPECT_EQ(std::string(r.field), "svf discretisation");
+  o.svf = SvfDesign::from_bandwidth(200, 1.0);  // a designed filter still passes
+  o.period_s = 1e-3;
+  EXPECT_TRUE(make_servo_config<D>(scheme1(1, 1.0), o).ok());
+  EXPECT_TRUE(make_servo_config<F>(scheme1(1, 1.0), o).ok());
 }
 }  // namespace

@@ -31,7 +31,7 @@ for h in "${harnesses[@]}"; do
     -artifact_prefix="$work/" $args "$work/corpus" "tests/fuzz/corpus/$h" > "$log" 2>&1
   status=$?
   execs=$(grep -o "stat::number_of_executed_units: [0-9]*" "$log" | tail -1 | grep -o "[0-9]*$")
-  rate=$(grep -o "stat::average_exec_per_sec: [0-9]*" "$log" | tail -1 | grep -o "[0-9]*$")
+  rate=$(grep -o "stat::average_exec_per_sec: *[0-9]*" "$log" | tail -1 | grep -o "[0-9]*$")
   cov=$(grep -o "cov: [0-9]*" "$log" | tail -1 | grep -o "[0-9]*$")
   ft=$(grep -o "ft: [0-9]*" "$log" | tail -1 | grep -o "[0-9]*$")
   result=ok

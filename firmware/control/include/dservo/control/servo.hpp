@@ -202,7 +202,9 @@ ServoConfigResult<S> make_servo_config(const Design& d, const ServoOptions& o) {
   }
   if (svf_given) {
     double m[4] = {0, 0, 0, 0}, l[2] = {0, 0};
-    detail::svf_discretise(o.svf.k1 * o.svf.k2, o.svf.k1, T, m, l);
+    if (!detail::svf_discretise(o.svf.k1 * o.svf.k2, o.svf.k1, T, m, l)) {
+      return bad(ServoConfigStatus::kBadSvf, "svf discretisation");
+    }
     const char* names[] = {"svf m11", "svf m12", "svf m21", "svf m22", "svf l1", "svf l2"};
     for (int i = 0; i < 4; ++i) to_gain(m[i], names[i]);
     for (int i = 0; i < 2; ++i) to_gain(l[i], names[4 + i]);

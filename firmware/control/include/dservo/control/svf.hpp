@@ -70,7 +70,11 @@ namespace detail {
 // A = [[0, 1], [-w2, -k1]], B = [0, w2]: the augmented state [x, u, du/dt] of a ramp input.
 // Returns (Ad - I) in m[0..3] (row major) and the slope response column in l[0..1], divided
 // by T so that it multiplies (u[k] - u[k-1]).
-constexpr void svf_discretise(double w2, double k1, double T, double m[4], double l[2]) {
+// Returns false when the result is not a valid discretisation: the scaling did not bring the
+// matrix into the series' range (w2 T or k1 T beyond about 1e17), a value is not finite, or
+// the discrete filter Ad = I + m is not stable (|det Ad| < 1 and |tr Ad| < 1 + det Ad, which
+// the exact exponential of a stable filter always satisfies).
+constexpr bool svf_discretise(double w2, double k1, double T, double m[4], double l[2]) {
   double f[16] = {0, T, 0, 0, -w2 * T, -k1 * T, w2 * T, 0, 0, 0, 0, T, 0, 0, 0, 0};
   double norm = 0;
   for (double v : f) norm += v < 0 ? -v : v;
@@ -113,6 +117,14 @@ constexpr void svf_discretise(double w2, double k1, double T, double m[4], doubl
   // Column 3 is the response to the slope r = du/dt; per unit of (u[k] - u[k-1]) = r T.
   l[0] = e[3] / T;
   l[1] = e[7] / T;
+  if (norm > 0.25) return false;
+  for (int i = 0; i < 4; ++i) {
+    if (!is_finite(m[i])) return false;
+  }
+  if (!is_finite(l[0]) || !is_finite(l[1])) return false;
+  const double a = 1 + m[0], b = m[1], c = m[2], d = 1 + m[3];
+  const double det = a * d - b * c, tr = a + d;
+  return (det < 0 ? -det : det) < 1 && (tr < 0 ? -tr : tr) < 1 + det;
 }
 }  // namespace detail
 
@@ -121,7 +133,7 @@ template <class S>
 constexpr SvfConfig<S> make_svf_config(const SvfDesign& d, double period_s) {
   double m[4] = {0, 0, 0, 0}, l[2] = {0, 0};
   const double w2 = d.k1 * d.k2;
-  detail::svf_discretise(w2, d.k1, period_s, m, l);
+  (void)detail::svf_discretise(w2, d.k1, period_s, m, l);  // make_servo_config checks it
   SvfConfig<S> c;
   using G = typename S::gain;
   c.m11 = from_real<G>(m[0]);
