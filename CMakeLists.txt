@@ -45,6 +45,10 @@ if(DSERVO_HOST OR DSERVO_BOARD_TESTS)
   enable_testing()
 endif()
 
+if(NOT DSERVO_CONTROL_ONLY)
+  # hal/input: the rules every reader of a user's file shares (firmware/app, host_sim, tools).
+  add_subdirectory(hal/input)
+endif()
 add_subdirectory(firmware)
 if(NOT DSERVO_CONTROL_ONLY)
   add_subdirectory(hal)

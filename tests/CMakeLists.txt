@@ -25,7 +25,7 @@ function(dservo_add_test name label)
                        DISCOVERY_TIMEOUT 60)
 endfunction()
 
-set(DSERVO_TEST_DIRS "support;control;trajectory;tools;closed_loop;e2e;sim;protocol;buslink;hal;joint;integration;drive;vm;bench"
+set(DSERVO_TEST_DIRS "support;control;trajectory;tools;closed_loop;e2e;sim;protocol;buslink;hal;joint;integration;drive;vm;bench;fuzz"
     CACHE STRING "Test folders to build (all by default)")
 # buslink's tests go with the protocol's (a build folder configured before they existed keeps
 # its cached list).

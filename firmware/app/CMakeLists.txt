@@ -4,7 +4,7 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 add_library(dservo_fw_config STATIC src/config.cpp)
 target_include_directories(dservo_fw_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(dservo_fw_config PUBLIC dservo_joint PRIVATE yaml-cpp dservo_warnings)
+target_link_libraries(dservo_fw_config PUBLIC dservo_joint PRIVATE yaml-cpp dservo_input dservo_warnings)
 
 # Counting the heap allocations of a program: its object replaces the global operator new of
 # whatever links it (an object library, so that it is always linked in).

@@ -13,6 +13,7 @@ dservo_add_test(dservo_protocol_tests unit
     stream_test.cpp
     controller_od_test.cpp
     eds_test.cpp
+    round_trip_test.cpp
   LIBS dservo_protocol)
 target_compile_definitions(dservo_protocol_tests PRIVATE
   DSERVO_PROTOCOL_DBC_PATH="${PROJECT_SOURCE_DIR}/firmware/protocol/dservo.dbc"
