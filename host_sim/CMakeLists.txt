@@ -9,6 +9,7 @@ find_package(fmt REQUIRED)
 set(dservo_sim_sources
   src/model.cpp
   src/dynamics.cpp
+  src/aba.cpp
   src/design.cpp
   src/plant.cpp)
 

@@ -34,6 +34,8 @@ Dynamics::Dynamics(const ArmModel& model, RotorTerms rotors)
           d.rotor_transverse_inertia_kg_m2 * (Mat3::Identity() - aa) + d.rotor_inertia_kg_m2 * aa;
       motor.spin_joint = i;
       motor.gear_ratio = d.gear_ratio;
+      motor.axial_inertia_kg_m2 = d.rotor_inertia_kg_m2;
+      motor.transverse_inertia_kg_m2 = d.rotor_transverse_inertia_kg_m2;
     }
   }
   payload_body_ = body_count_++;
@@ -47,9 +49,10 @@ void Dynamics::set_payload(const Payload& payload) {
   b.mass_kg = payload.mass_kg;
   b.com_m = payload.com_m;
   b.inertia_kg_m2 = payload.inertia_kg_m2;
+  build_aba_bodies();
 }
 
-void Dynamics::kinematics(const JointVector& q_rad, Kinematics& k) const {
+void Dynamics::frames(const JointVector& q_rad, Frames& k) const {
   k.R[0].setIdentity();
   k.p_m[0].setZero();
   for (int l = 1; l <= n_; ++l) {
@@ -63,6 +66,10 @@ void Dynamics::kinematics(const JointVector& q_rad, Kinematics& k) const {
     k.p_m[il] = k.p_m[il - 1] + k.R[il - 1] * Vec3(dh.a_m * ct, dh.a_m * st, dh.d_m);
     k.R[il] = k.R[il - 1] * A;
   }
+}
+
+void Dynamics::kinematics(const JointVector& q_rad, Kinematics& k) const {
+  frames(q_rad, k);
   for (int b = 0; b < body_count_; ++b) {
     const auto ib = static_cast<std::size_t>(b);
     const Body& body = bodies_[ib];
@@ -210,6 +217,48 @@ void Dynamics::forward_dynamics(const JointVector& q_rad, const JointVector& qd_
   const JointVector rhs = tau_Nm - h;
   Eigen::LLT<JointMatrix> llt(B);
   qdd_rad_s2 = llt.solve(rhs);
+}
+
+void Dynamics::forward_dynamics(const JointVector& q_rad, const JointVector& qd_rad_s,
+                                const JointVector& tau_Nm, std::uint32_t held_mask,
+                                JointVector& qdd_rad_s2) const {
+  const std::uint32_t held = held_mask & ((1u << static_cast<unsigned>(n_)) - 1u);
+  if (held == 0u) {
+    forward_dynamics(q_rad, qd_rad_s, tau_Nm, qdd_rad_s2);
+    return;
+  }
+  JointMatrix B;
+  JointVector c_qd(n_), g(n_);
+  terms(q_rad, qd_rad_s, B, c_qd, g);
+  // Gather the driven joints' rows and columns; the held joints' q̈ is zero, so their columns
+  // drop out of the driven rows.
+  std::array<int, kMaxJoints> driven{};
+  int nd = 0;
+  for (int i = 0; i < n_; ++i) {
+    if (((held >> i) & 1u) == 0u) driven[static_cast<std::size_t>(nd++)] = i;
+  }
+  qdd_rad_s2 = JointVector::Zero(n_);
+  if (nd == 0) return;
+  JointMatrix Bdd(nd, nd);
+  JointVector rhs(nd);
+  for (int r = 0; r < nd; ++r) {
+    const int i = driven[static_cast<std::size_t>(r)];
+    rhs[r] = tau_Nm[i] - c_qd[i] - g[i];
+    for (int c = 0; c < nd; ++c) Bdd(r, c) = B(i, driven[static_cast<std::size_t>(c)]);
+  }
+  Eigen::LLT<JointMatrix> llt(Bdd);  // a principal submatrix of a positive definite B
+  const JointVector x = llt.solve(rhs);
+  for (int r = 0; r < nd; ++r) qdd_rad_s2[driven[static_cast<std::size_t>(r)]] = x[r];
+}
+
+void Dynamics::forward_dynamics(ForwardDynamics method, const JointVector& q_rad,
+                                const JointVector& qd_rad_s, const JointVector& tau_Nm,
+                                std::uint32_t held_mask, JointVector& qdd_rad_s2) const {
+  if (method == ForwardDynamics::kArticulatedBody) {
+    forward_dynamics_aba(q_rad, qd_rad_s, tau_Nm, held_mask, qdd_rad_s2);
+  } else {
+    forward_dynamics(q_rad, qd_rad_s, tau_Nm, held_mask, qdd_rad_s2);
+  }
 }
 
 void Dynamics::coriolis_matrix(const JointVector& q_rad, const JointVector& qd_rad_s,

@@ -4,8 +4,6 @@
 #include <array>
 #include <cmath>
 
-#include <Eigen/Cholesky>
-
 #include "dservo/sim/integrator.hpp"
 
 namespace dservo::sim {
@@ -101,32 +99,8 @@ void Plant::set_locked_joints(std::uint32_t mask) {
 
 void Plant::solve_acceleration(const JointVector& q_rad, const JointVector& qd_rad_s,
                                const JointVector& tau_Nm, JointVector& qdd_rad_s2) const {
-  if (locked_mask_ == 0u) {
-    dyn_.forward_dynamics(q_rad, qd_rad_s, tau_Nm, qdd_rad_s2);
-    return;
-  }
-  JointMatrix B;
-  JointVector c_qd(n_), g(n_);
-  dyn_.terms(q_rad, qd_rad_s, B, c_qd, g);
-  // Gather the driven joints' rows and columns; the held joints' q̈ is zero, so their columns
-  // drop out of the driven rows.
-  std::array<int, kMaxJoints> driven{};
-  int nd = 0;
-  for (int i = 0; i < n_; ++i) {
-    if (((locked_mask_ >> i) & 1u) == 0u) driven[static_cast<std::size_t>(nd++)] = i;
-  }
-  qdd_rad_s2 = JointVector::Zero(n_);
-  if (nd == 0) return;
-  JointMatrix Bdd(nd, nd);
-  JointVector rhs(nd);
-  for (int r = 0; r < nd; ++r) {
-    const int i = driven[static_cast<std::size_t>(r)];
-    rhs[r] = tau_Nm[i] - c_qd[i] - g[i];
-    for (int c = 0; c < nd; ++c) Bdd(r, c) = B(i, driven[static_cast<std::size_t>(c)]);
-  }
-  Eigen::LLT<JointMatrix> llt(Bdd);  // a principal submatrix of a positive definite B
-  const JointVector x = llt.solve(rhs);
-  for (int r = 0; r < nd; ++r) qdd_rad_s2[driven[static_cast<std::size_t>(r)]] = x[r];
+  dyn_.forward_dynamics(config_.forward_dynamics, q_rad, qd_rad_s, tau_Nm, locked_mask_,
+                        qdd_rad_s2);
 }
 
 void Plant::acceleration(const JointVector& q_rad, const JointVector& qd_rad_s,

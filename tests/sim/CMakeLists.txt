@@ -12,6 +12,9 @@ target_link_libraries(dservo_sim_test_support INTERFACE ${orocos_kdl_LIBRARIES})
 dservo_add_test(dservo_sim_dynamics_test unit
   SOURCES dynamics_kdl_test.cpp dynamics_properties_test.cpp
   LIBS dservo_sim dservo_sim_test_support)
+dservo_add_test(dservo_sim_forward_dynamics_test sim
+  SOURCES forward_dynamics_test.cpp
+  LIBS dservo_sim dservo_sim_test_support)
 dservo_add_test(dservo_sim_model_test unit
   SOURCES model_file_test.cpp
   LIBS dservo_sim dservo_sim_test_support)

@@ -41,6 +41,17 @@ TEST(HotPath, PlantAdvanceAndDynamicsDoNotAllocate) {
     const ArmModel m = load_model_file(test::model_path(file));
     Plant plant(m, PlantConfig{10, 3, 7});
     const Dynamics dyn(m, RotorTerms::kIncluded);
+    // The ABA's multi-joint group path: the last motor on the base (it then groups all joints).
+    ArmModel moved = m;
+    moved.joints.back().drive.carrier_link = 0;
+    const Dynamics grouped(moved, RotorTerms::kIncluded);
+    Plant held(m, PlantConfig{10, 3, 7});
+    held.set_locked_joints(0b01u);
+    PlantConfig llt_config{10, 3, 7};
+    llt_config.forward_dynamics = ForwardDynamics::kMassMatrix;
+    Plant llt(m, llt_config);
+    held.advance(1e-3);
+    llt.advance(1e-3);
     const int n = m.dof();
     JointVector q = JointVector::Constant(n, 0.2), qd = JointVector::Constant(n, 0.5);
     JointVector v = JointVector::Constant(n, 1.5), out(n), c(n), g(n);
@@ -62,6 +73,15 @@ TEST(HotPath, PlantAdvanceAndDynamicsDoNotAllocate) {
       dyn.terms(q, qd, B, c, g);
       dyn.inverse_dynamics(q, qd, qd, out);
       dyn.forward_dynamics(q, qd, v, out);
+      dyn.forward_dynamics_aba(q, qd, v, out);
+      dyn.forward_dynamics_aba(q, qd, v, 0b01u, out);
+      dyn.forward_dynamics(q, qd, v, 0b01u, out);
+      grouped.forward_dynamics_aba(q, qd, v, out);
+      grouped.forward_dynamics_aba(q, qd, v, 0b10u, out);
+      held.set_command_voltages(v);
+      held.advance(1e-3);
+      llt.set_command_voltages(v);
+      llt.advance(1e-3);
     }
     Eigen::internal::set_is_malloc_allowed(true);
     EXPECT_EQ(g_news.load() - before, 0) << file;

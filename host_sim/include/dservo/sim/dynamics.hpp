@@ -12,11 +12,15 @@
 // those of the links alone, the convention of the paper's (1), where I_m sits in (3).
 //
 // Algorithms: recursive Newton-Euler in base coordinates (inverse dynamics, C q̇, g), B by
-// Newton-Euler columns (q̇ = 0, g = 0, q̈ = e_j), forward dynamics by LLT of B. No heap
-// allocation in any member function (fixed-capacity Eigen types, storage on the stack).
+// Newton-Euler columns (q̇ = 0, g = 0, q̈ = e_j), forward dynamics two ways: by LLT of B
+// (`forward_dynamics`, for analysis and as the reference) and by the articulated-body
+// algorithm (`forward_dynamics_aba`, src/aba.cpp, what the plant integrates; its derivation
+// with the geared rotors is in that file and in host_sim/README.md). No heap allocation in
+// any member function except the constructor (fixed-capacity Eigen types, stack storage).
 #pragma once
 
 #include <array>
+#include <cstdint>
 
 #include "dservo/sim/model.hpp"
 #include "dservo/sim/types.hpp"
@@ -24,6 +28,12 @@
 namespace dservo::sim {
 
 enum class RotorTerms { kExcluded, kIncluded };
+
+/// How q̈ is computed from τ: the same equations (1), two algorithms that agree to rounding.
+enum class ForwardDynamics {
+  kArticulatedBody,  ///< Featherstone's articulated-body algorithm, O(n), no B
+  kMassMatrix,       ///< B by Newton-Euler columns, C q̇ + g, LLT of B, O(n³)
+};
 
 class Dynamics {
  public:
@@ -52,6 +62,23 @@ class Dynamics {
   /// q̈ = B⁻¹ (τ − C q̇ − g) (LLT; B is positive definite for a valid model).
   void forward_dynamics(const JointVector& q_rad, const JointVector& qd_rad_s,
                         const JointVector& tau_Nm, JointVector& qdd_rad_s2) const;
+  /// With held joints (bit i = joint i + 1 held: q̈_i = 0): the driven joints d from their
+  /// rows and columns of (1), B_dd q̈_d = τ_d − (C q̇ + g)_d, by LLT of B_dd. Mask 0 is the
+  /// call above, bit for bit; bits at or above dof() are ignored.
+  void forward_dynamics(const JointVector& q_rad, const JointVector& qd_rad_s,
+                        const JointVector& tau_Nm, std::uint32_t held_mask,
+                        JointVector& qdd_rad_s2) const;
+  /// q̈ of the same model by the articulated-body algorithm (rotors exactly as in B and
+  /// C q̇, held joints as above); equal to forward_dynamics to rounding (tested to 1e-9).
+  void forward_dynamics_aba(const JointVector& q_rad, const JointVector& qd_rad_s,
+                            const JointVector& tau_Nm, JointVector& qdd_rad_s2) const;
+  void forward_dynamics_aba(const JointVector& q_rad, const JointVector& qd_rad_s,
+                            const JointVector& tau_Nm, std::uint32_t held_mask,
+                            JointVector& qdd_rad_s2) const;
+  /// The same, choosing the algorithm.
+  void forward_dynamics(ForwardDynamics method, const JointVector& q_rad,
+                        const JointVector& qd_rad_s, const JointVector& tau_Nm,
+                        std::uint32_t held_mask, JointVector& qdd_rad_s2) const;
 
   /// The matrix C(q, q̇) built from the Christoffel symbols of B,
   ///   c_ij = Σ_k ½ (∂b_ij/∂q_k + ∂b_ik/∂q_j − ∂b_jk/∂q_i) q̇_k,
@@ -78,17 +105,41 @@ class Dynamics {
     int spin_joint = -1;                // rotor: joint index (0-based) that spins it
     double gear_ratio = 0.0;
     Vec3 axis = Vec3::UnitZ();  // spin axis, carrier frame
+    double axial_inertia_kg_m2 = 0.0;       // rotor: I_m (inertia_kg_m2 = I_t (1 − aaᵀ) + I_m aaᵀ)
+    double transverse_inertia_kg_m2 = 0.0;  // rotor: I_t
   };
 
+  // Articulated-body algorithm data (src/aba.cpp), rebuilt by the constructor and set_payload.
+  // Each link's rigid bodies (link, motor masses it carries, payload) lumped into one, in the
+  // link's frame about the frame's origin; each rotor a massless axisymmetric inertia on its
+  // carrier; joints grouped so that every rotor's carrier and spin joint meet in one group.
+  struct AbaLink {
+    double mass_kg = 0.0;
+    Vec3 first_moment_kg_m = Vec3::Zero();  // Σ m c
+    Mat3 inertia_kg_m2 = Mat3::Zero();      // about the frame origin
+  };
+  struct AbaRotor {
+    bool present = false;
+    int carrier = 0;  // link that carries it (0 = base), < its joint
+    double gear_ratio = 0.0;
+    double axial_kg_m2 = 0.0, transverse_kg_m2 = 0.0;
+    Vec3 axis = Vec3::UnitZ();  // carrier frame, unit
+  };
+  void build_aba_bodies();
+
   // Per-configuration quantities in base coordinates.
-  struct Kinematics {
+  struct Frames {
     std::array<Mat3, kMaxJoints + 1> R;
     std::array<Vec3, kMaxJoints + 1> p_m;
+  };
+  struct Kinematics : Frames {
     std::array<Vec3, kMaxBodies> x_m;            // body CoM
     std::array<Vec3, kMaxBodies> axis;           // body spin axis
     std::array<Mat3, kMaxBodies> inertia_kg_m2;  // about CoM
   };
 
+  // Frame poses only; kinematics() adds the bodies.
+  void frames(const JointVector& q_rad, Frames& f) const;
   void kinematics(const JointVector& q_rad, Kinematics& k) const;
   // One Newton-Euler pass; kVelocity / kGravity switch off terms known to vanish.
   template <bool kVelocity, bool kGravity>
@@ -103,6 +154,10 @@ class Dynamics {
   std::array<Body, kMaxBodies> bodies_{};
   int body_count_ = 0;
   int payload_body_ = -1;
+  std::array<AbaLink, kMaxJoints + 1> aba_links_{};  // [l], l = 1..n
+  std::array<AbaRotor, kMaxJoints> aba_rotors_{};    // [joint index]
+  std::array<int, kMaxJoints + 1> group_first_{};    // joint index where group g starts
+  int group_count_ = 0;                              // group_first_[group_count_] = n
 };
 
 }  // namespace dservo::sim

@@ -24,6 +24,8 @@ struct PlantConfig {
   int substeps = 10;             ///< RK4 steps per advance() call (>= 1)
   int average_inertia_grid = 7;  ///< grid for b̄ (average_inertia_kg_m2), used for d of (7)
   std::uint64_t noise_seed = 1;  ///< tachometer noise generator seed (deterministic runs)
+  /// Algorithm for q̈ on the step; both solve the same equations (agree to 1e-9, tested).
+  ForwardDynamics forward_dynamics = ForwardDynamics::kArticulatedBody;
 };
 
 /// What the drives measure at the end of a period, per joint.
