@@ -13,6 +13,12 @@ set(dservo_sim_sources
   src/design.cpp
   src/plant.cpp)
 
+# The articulated-body algorithm is the plant step's hot path: -O3 in optimised builds (GCC
+# 12 then inlines and unrolls its small fixed-size loops; 19 % fewer instructions than -O2,
+# callgrind; results unchanged within the 1e-9 agreement, no fast-math).
+set_source_files_properties(src/aba.cpp PROPERTIES
+  COMPILE_OPTIONS "$<$<CONFIG:RelWithDebInfo,Release>:-O3>")
+
 add_library(dservo_sim STATIC ${dservo_sim_sources})
 target_include_directories(dservo_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(dservo_sim PUBLIC Eigen3::Eigen PRIVATE yaml-cpp dservo_warnings)

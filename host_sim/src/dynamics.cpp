@@ -13,6 +13,8 @@ Dynamics::Dynamics(const ArmModel& model, RotorTerms rotors)
   for (int i = 0; i < n_; ++i) {
     const Joint& j = model.joints[static_cast<std::size_t>(i)];
     dh_[static_cast<std::size_t>(i)] = j.dh;
+    cos_alpha_[static_cast<std::size_t>(i)] = std::cos(j.dh.alpha_rad);
+    sin_alpha_[static_cast<std::size_t>(i)] = std::sin(j.dh.alpha_rad);
     Body& link = bodies_[static_cast<std::size_t>(body_count_++)];
     link.carrier = i + 1;
     link.mass_kg = j.link.mass_kg;
@@ -60,11 +62,17 @@ void Dynamics::frames(const JointVector& q_rad, Frames& k) const {
     const DhParams& dh = dh_[il - 1];
     const double theta = q_rad[l - 1] + dh.theta_offset_rad;
     const double ct = std::cos(theta), st = std::sin(theta);
-    const double ca = std::cos(dh.alpha_rad), sa = std::sin(dh.alpha_rad);
-    Mat3 A;
-    A << ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca;
-    k.p_m[il] = k.p_m[il - 1] + k.R[il - 1] * Vec3(dh.a_m * ct, dh.a_m * st, dh.d_m);
-    k.R[il] = k.R[il - 1] * A;
+    const double ca = cos_alpha_[il - 1], sa = sin_alpha_[il - 1];
+    // R_l = R_{l-1} Rz(θ) Rx(α), column by column: x_l = ct x + st y, then y and z of the
+    // frame turned by θ are turned by α about x_l.
+    const Mat3& P = k.R[il - 1];
+    const Vec3 x = ct * P.col(0) + st * P.col(1);
+    const Vec3 y = ct * P.col(1) - st * P.col(0);
+    Mat3& R = k.R[il];
+    R.col(0) = x;
+    R.col(1) = ca * y + sa * P.col(2);
+    R.col(2) = ca * P.col(2) - sa * y;
+    k.p_m[il] = k.p_m[il - 1] + dh.a_m * x + dh.d_m * P.col(2);
   }
 }
 

@@ -1,14 +1,23 @@
-// ns per evaluation of B(q), C(q,q̇)q̇ and g(q) for the six-joint PUMA 560:
-//   Ours/...: dservo::sim::Dynamics::terms (one kinematics pass, B by Newton-Euler columns,
-//             C q̇ and g by Newton-Euler), rotors excluded and included;
-//   Kdl:      KDL::ChainDynParam JntToMass + JntToCoriolis + JntToGravity (joint inertia
-//             k_r² I_m on the diagonal).
-// The last line prints the ratio KDL / ours (links only), measured in the same run.
+// The PUMA 560's dynamics, side by side in one run:
+//
+//   Terms/...: B(q), C(q,q̇)q̇ and g(q): dservo::sim::Dynamics::terms (one kinematics pass, B by
+//              Newton-Euler columns) with rotors excluded and included, against KDL's
+//              ChainDynParam JntToMass + JntToCoriolis + JntToGravity.
+//   Fd/...:    the plant step's forward dynamics q̈(q, q̇, τ): the articulated-body algorithm
+//              (Dynamics::forward_dynamics_aba, what the plant integrates) and B + LLT
+//              (Dynamics::forward_dynamics), rotors included, against KDL's ChainFdSolver_RNE
+//              (mass matrix + Newton-Euler bias + LDL solve) on the same chain with the
+//              rotors as KDL can express them (joint inertia k_r² I_m on the diagonal).
+//   Plant/...: Plant::advance of one 1 ms period on the default scenario's kind of motion
+//              (tests/sim/reference_motion.hpp) for several RK4 sub-step counts, with the
+//              integration error of that count against a fine-step reference (200 sub-steps,
+//              5 µs) as counters, and the simulated seconds per wall second.
+//
+// The last lines print the ratios and the sub-step table, all from this run.
 #include <benchmark/benchmark.h>
 
 #include <cstdio>
-#include <kdl/chain.hpp>
-#include <kdl/chaindynparam.hpp>
+#include <kdl/chainfdsolver_recursive_newton_euler.hpp>
 #include <map>
 #include <random>
 #include <string>
@@ -16,37 +25,50 @@
 
 #include "dservo/sim/dynamics.hpp"
 #include "dservo/sim/model.hpp"
+#include "dservo/sim/plant.hpp"
+#include "kdl_reference.hpp"
+#include "reference_motion.hpp"
 
 namespace {
 
+using dservo::sim::ForwardDynamics;
 using dservo::sim::JointMatrix;
 using dservo::sim::JointVector;
+using dservo::sim::RotorTerms;
 
 const dservo::sim::ArmModel& puma() {
   static const dservo::sim::ArmModel m =
-      dservo::sim::load_model_file(std::string(DSERVO_SIM_MODELS_DIR) + "/puma560.yaml");
+      dservo::sim::load_model_file(dservo::sim::test::model_path("puma560.yaml"));
   return m;
 }
 
-// 64 random states, cycled, so that no evaluation can be folded away.
+// 64 random states and torques, cycled, so that no evaluation can be folded away.
 struct States {
   States() {
     std::mt19937 rng(2024);
     std::uniform_real_distribution<double> u(-1.5, 1.5);
     for (int k = 0; k < 64; ++k) {
-      JointVector a(6), b(6);
+      JointVector a(6), b(6), t(6);
       for (int i = 0; i < 6; ++i) {
         a[i] = u(rng);
         b[i] = u(rng);
+        t[i] = 40.0 * u(rng);
       }
       q.push_back(a);
       qd.push_back(b);
+      tau.push_back(t);
     }
   }
-  std::vector<JointVector> q, qd;
+  std::vector<JointVector> q, qd, tau;
 };
 
-void Ours(benchmark::State& state, dservo::sim::RotorTerms rotors) {
+std::vector<KDL::JntArray> to_kdl(const std::vector<JointVector>& v) {
+  std::vector<KDL::JntArray> out;
+  for (const JointVector& x : v) out.push_back(dservo::sim::test::to_kdl(x));
+  return out;
+}
+
+void TermsOurs(benchmark::State& state, RotorTerms rotors) {
   const dservo::sim::Dynamics dyn(puma(), rotors);
   const States s;
   JointMatrix B;
@@ -61,30 +83,11 @@ void Ours(benchmark::State& state, dservo::sim::RotorTerms rotors) {
   }
 }
 
-void Kdl(benchmark::State& state) {
-  KDL::Chain chain;
-  for (const auto& j : puma().joints) {
-    const auto& I = j.link.inertia_kg_m2;
-    const double kr = j.drive.gear_ratio;
-    chain.addSegment(KDL::Segment(
-        KDL::Joint(KDL::Joint::RotZ, 1.0, 0.0, kr * kr * j.drive.rotor_inertia_kg_m2),
-        KDL::Frame::DH(j.dh.a_m, j.dh.alpha_rad, j.dh.d_m, j.dh.theta_offset_rad),
-        KDL::RigidBodyInertia(j.link.mass_kg,
-                              KDL::Vector(j.link.com_m.x(), j.link.com_m.y(), j.link.com_m.z()),
-                              KDL::RotationalInertia(I(0, 0), I(1, 1), I(2, 2), 0, 0, 0))));
-  }
+void TermsKdl(benchmark::State& state) {
+  const KDL::Chain chain = dservo::sim::test::kdl_chain(puma(), true);
   KDL::ChainDynParam dyn(chain, KDL::Vector(0, 0, -9.81));
   const States s;
-  std::vector<KDL::JntArray> q, qd;
-  for (int k = 0; k < 64; ++k) {
-    KDL::JntArray a(6), b(6);
-    for (unsigned i = 0; i < 6; ++i) {
-      a(i) = s.q[static_cast<std::size_t>(k)][i];
-      b(i) = s.qd[static_cast<std::size_t>(k)][i];
-    }
-    q.push_back(a);
-    qd.push_back(b);
-  }
+  const std::vector<KDL::JntArray> q = to_kdl(s.q), qd = to_kdl(s.qd);
   KDL::JntSpaceInertiaMatrix M(6);
   KDL::JntArray c(6), g(6);
   std::size_t k = 0;
@@ -99,38 +102,181 @@ void Kdl(benchmark::State& state) {
   }
 }
 
-// Console output as usual, plus the per-benchmark ns per iteration for the final ratio.
-class RatioReporter : public benchmark::ConsoleReporter {
+void FdOurs(benchmark::State& state, ForwardDynamics method, RotorTerms rotors) {
+  const dservo::sim::Dynamics dyn(puma(), rotors);
+  const States s;
+  JointVector qdd(6);
+  std::size_t k = 0;
+  for (auto _ : state) {
+    dyn.forward_dynamics(method, s.q[k], s.qd[k], s.tau[k], 0u, qdd);
+    benchmark::DoNotOptimize(qdd.data());
+    k = (k + 1) & 63u;
+  }
+}
+
+void FdKdl(benchmark::State& state) {
+  const KDL::Chain chain = dservo::sim::test::kdl_chain(puma(), true);
+  KDL::ChainFdSolver_RNE fd(chain, KDL::Vector(0, 0, -9.81));
+  const States s;
+  const std::vector<KDL::JntArray> q = to_kdl(s.q), qd = to_kdl(s.qd), tau = to_kdl(s.tau);
+  const KDL::Wrenches no_wrench(chain.getNrOfSegments(), KDL::Wrench::Zero());
+  KDL::JntArray qdd(6);
+  std::size_t k = 0;
+  for (auto _ : state) {
+    fd.CartToJnt(q[k], qd[k], tau[k], no_wrench, qdd);
+    benchmark::DoNotOptimize(qdd.data.data());
+    k = (k + 1) & 63u;
+  }
+}
+
+// Integration error of `substeps` against the fine-step reference, both motions (computed once
+// per sub-step count; deterministic).
+struct Accuracy {
+  dservo::sim::test::Deviation scenario, sinusoid;
+};
+constexpr int kReferenceSubsteps = 200;
+
+dservo::sim::PlantConfig config_with(int substeps, ForwardDynamics method) {
+  dservo::sim::PlantConfig c;
+  c.substeps = substeps;
+  c.forward_dynamics = method;
+  return c;
+}
+
+const dservo::sim::test::MotionRecord& scenario_reference() {
+  static const dservo::sim::test::MotionRecord r = dservo::sim::test::scenario_motion(
+      puma(), config_with(kReferenceSubsteps, ForwardDynamics::kArticulatedBody));
+  return r;
+}
+
+const Accuracy& accuracy(int substeps) {
+  static std::map<int, Accuracy> cache;
+  auto it = cache.find(substeps);
+  if (it != cache.end()) return it->second;
+  using namespace dservo::sim::test;
+  static const MotionRecord sin_ref =
+      sinusoid_motion(puma(), config_with(kReferenceSubsteps, ForwardDynamics::kArticulatedBody));
+  const auto cfg = config_with(substeps, ForwardDynamics::kArticulatedBody);
+  Accuracy a;
+  a.scenario = deviation(puma(), scenario_motion(puma(), cfg), scenario_reference());
+  a.sinusoid = deviation(puma(), sinusoid_motion(puma(), cfg), sin_ref);
+  return cache.emplace(substeps, a).first->second;
+}
+
+void PlantAdvance(benchmark::State& state, ForwardDynamics method) {
+  const int substeps = static_cast<int>(state.range(0));
+  const Accuracy& acc = accuracy(substeps);
+  // The reference run's voltages, replayed: the plant moves as in the scenario.
+  const auto& volts = scenario_reference().v_c_V;
+  dservo::sim::Plant plant(puma(), config_with(substeps, method));
+  plant.set_locked_joints(0b111000u);
+  JointVector q0(6);
+  q0 << 0.0, 0.7853981633974483, -1.5707963267948966, 0.0, 0.7853981633974483, 0.0;
+  plant.reset(q0, JointVector::Zero(6));
+  std::size_t k = 0;
+  for (auto _ : state) {
+    plant.set_command_voltages(volts[k]);
+    plant.advance(1e-3);
+    benchmark::DoNotOptimize(plant.true_state().q_rad.data());
+    if (++k == volts.size()) {
+      k = 0;
+      plant.reset(q0, JointVector::Zero(6));
+    }
+  }
+  state.counters["sim_s_per_s"] = benchmark::Counter(1e-3, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["err_q_rad"] = acc.scenario.q_rad;
+  state.counters["err_counts"] = acc.scenario.motor_counts;
+  state.counters["err_qd_rad_s"] = acc.scenario.qd_rad_s;
+  state.counters["sin_err_q_rad"] = acc.sinusoid.q_rad;
+  state.counters["sin_err_counts"] = acc.sinusoid.motor_counts;
+}
+
+// Console output as usual, plus what the summary needs.
+class SummaryReporter : public benchmark::ConsoleReporter {
  public:
   void ReportRuns(const std::vector<Run>& runs) override {
     ConsoleReporter::ReportRuns(runs);
     for (const Run& r : runs) {
       if (r.run_type == Run::RT_Iteration && r.iterations > 0) {
         ns[r.benchmark_name()] = r.GetAdjustedRealTime();
+        counters[r.benchmark_name()] = r.counters;
       }
     }
   }
+  double get(const std::string& name) const {
+    const auto it = ns.find(name);
+    return it == ns.end() ? 0.0 : it->second;
+  }
   std::map<std::string, double> ns;
+  std::map<std::string, benchmark::UserCounters> counters;
 };
+
+const int kSubsteps[] = {1, 2, 3, 4, 5, 6, 8, 10, 20};
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  benchmark::RegisterBenchmark("Ours/links", Ours, dservo::sim::RotorTerms::kExcluded);
-  benchmark::RegisterBenchmark("Ours/links+rotors", Ours, dservo::sim::RotorTerms::kIncluded);
-  benchmark::RegisterBenchmark("Kdl/ChainDynParam", Kdl);
+  benchmark::RegisterBenchmark("Terms/ours/links", TermsOurs, RotorTerms::kExcluded);
+  benchmark::RegisterBenchmark("Terms/ours/links+rotors", TermsOurs, RotorTerms::kIncluded);
+  benchmark::RegisterBenchmark("Terms/kdl/ChainDynParam", TermsKdl);
+  benchmark::RegisterBenchmark("Fd/aba/rotors", FdOurs, ForwardDynamics::kArticulatedBody,
+                               RotorTerms::kIncluded);
+  benchmark::RegisterBenchmark("Fd/llt/rotors", FdOurs, ForwardDynamics::kMassMatrix,
+                               RotorTerms::kIncluded);
+  benchmark::RegisterBenchmark("Fd/aba/links", FdOurs, ForwardDynamics::kArticulatedBody,
+                               RotorTerms::kExcluded);
+  benchmark::RegisterBenchmark("Fd/kdl/ChainFdSolver_RNE", FdKdl);
+  auto* sweep = benchmark::RegisterBenchmark("Plant/advance/aba", PlantAdvance,
+                                           ForwardDynamics::kArticulatedBody);
+  for (const int n : kSubsteps) sweep->Arg(n);
+  benchmark::RegisterBenchmark("Plant/advance/llt", PlantAdvance, ForwardDynamics::kMassMatrix)
+      ->Arg(dservo::sim::PlantConfig{}.substeps);
   benchmark::Initialize(&argc, argv);
-  RatioReporter reporter;
-  benchmark::RunSpecifiedBenchmarks(&reporter);
-  const auto ours = reporter.ns.find("Ours/links");
-  const auto ours_r = reporter.ns.find("Ours/links+rotors");
-  const auto kdl = reporter.ns.find("Kdl/ChainDynParam");
-  if (ours != reporter.ns.end() && kdl != reporter.ns.end() && ours_r != reporter.ns.end()) {
+  SummaryReporter rep;
+  benchmark::RunSpecifiedBenchmarks(&rep);
+
+  const double t_ours = rep.get("Terms/ours/links"), t_ours_r = rep.get("Terms/ours/links+rotors");
+  const double t_kdl = rep.get("Terms/kdl/ChainDynParam");
+  if (t_ours > 0 && t_ours_r > 0 && t_kdl > 0) {
     std::printf(
         "PUMA 560 B + C(q,qd)qd + g: ours %.0f ns (with rotors %.0f ns), KDL %.0f ns; "
         "KDL/ours = %.2f (with rotors %.2f)\n",
-        ours->second, ours_r->second, kdl->second, kdl->second / ours->second,
-        kdl->second / ours_r->second);
+        t_ours, t_ours_r, t_kdl, t_kdl / t_ours, t_kdl / t_ours_r);
+  }
+  const double aba = rep.get("Fd/aba/rotors"), llt = rep.get("Fd/llt/rotors");
+  const double aba_l = rep.get("Fd/aba/links"), kdl = rep.get("Fd/kdl/ChainFdSolver_RNE");
+  if (aba > 0 && llt > 0 && kdl > 0) {
+    std::printf(
+        "PUMA 560 forward dynamics, rotors: ABA %.0f ns, B + LLT %.0f ns, KDL ChainFdSolver_RNE "
+        "%.0f ns (ABA links only %.0f ns); KDL/ABA = %.2f, (B + LLT)/ABA = %.2f\n",
+        aba, llt, kdl, aba_l, kdl / aba, llt / aba);
+  }
+  bool header = false;
+  for (const int n : kSubsteps) {
+    const std::string name = "Plant/advance/aba/" + std::to_string(n);
+    const auto it = rep.counters.find(name);
+    if (it == rep.counters.end()) continue;
+    if (!header) {
+      std::printf(
+          "RK4 sub-steps per 1 ms, PUMA 560 with rotors, ABA; error vs %d sub-steps:\n"
+          "%9s %8s %12s %11s %13s %14s %12s %15s\n",
+          kReferenceSubsteps, "substeps", "h_us", "max|dq|_rad", "max_counts", "max|dqd|_rad_s",
+          "sin_max|dq|", "us_per_sim_s", "sim_s_per_wall_s");
+      header = true;
+    }
+    const auto& c = it->second;
+    std::printf("%9d %8.1f %12.3g %11.3g %13.3g %14.3g %12.0f %15.1f\n", n, 1000.0 / n,
+                c.at("err_q_rad").value, c.at("err_counts").value, c.at("err_qd_rad_s").value,
+                c.at("sin_err_q_rad").value, rep.get(name) * 1e-3 * 1000.0,
+                1e9 / (rep.get(name) * 1000.0));
+  }
+  const int def = dservo::sim::PlantConfig{}.substeps;
+  const double adv_aba = rep.get("Plant/advance/aba/" + std::to_string(def));
+  const double adv_llt = rep.get("Plant/advance/llt/" + std::to_string(def));
+  if (adv_aba > 0 && adv_llt > 0) {
+    std::printf("Plant::advance at the default %d sub-steps: ABA %.0f ns, B + LLT %.0f ns per 1 ms "
+                "period; (B + LLT)/ABA = %.2f\n",
+                def, adv_aba, adv_llt, adv_llt / adv_aba);
   }
   benchmark::Shutdown();
   return 0;

@@ -4,10 +4,11 @@
 //   ID(q, q̇, q̈_ABA) = τ          relative error max|τ' − τ| / max|τ| < 1e-9
 // (max norm over the joints), at 200 random states per arm: q uniform within the joint limits,
 // q̇ uniform in ±2 rad/s, τ uniform in ± each joint's peak motor torque |k_r| k_t I_max, with the
-// rotor terms included and excluded. Arms: every model file in host_sim/models, plus two
-// variants whose motors ride further back than the preceding link (which makes the ABA group
-// joints): the PUMA 560 with wrist motors moved back (5 in the forearm, 6 on link 4), the
-// two-link arm with the elbow motor on the base. Without rotors the ABA is also checked against KDL's ChainFdSolver_RNE.
+// rotor terms included and excluded. Arms: every model file in host_sim/models, plus three
+// variants: the PUMA 560 with a transverse rotor inertia, and two whose motors ride further
+// back than the preceding link (which makes the ABA group joints): the PUMA 560 with wrist
+// motors moved back (5 in the forearm, 6 on link 4), the two-link arm with the elbow motor on
+// the base. Without rotors the ABA is also checked against KDL's ChainFdSolver_RNE.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -36,6 +37,7 @@ std::vector<std::string> arms() {
     if (e.path().extension() == ".yaml") names.push_back(e.path().filename().string());
   }
   std::sort(names.begin(), names.end());
+  names.emplace_back("puma560.yaml+transverse");
   names.emplace_back("puma560.yaml+wrist-motors-moved");
   names.emplace_back("textbook-2link.yaml+elbow-motor-on-base");
   return names;
@@ -44,7 +46,11 @@ std::vector<std::string> arms() {
 ArmModel arm(const std::string& name) {
   const std::string file = name.substr(0, name.find('+'));
   ArmModel m = load_model_file(test::model_path(file));
-  if (name.find("+wrist-motors-moved") != std::string::npos) {
+  if (name.find("+transverse") != std::string::npos) {
+    // Rotors with a transverse inertia of 0.5 I_m (the shipped file has none): the rotor
+    // turning with its carrier counts in every direction, not only along its axis.
+    for (Joint& j : m.joints) j.drive.rotor_transverse_inertia_kg_m2 = 0.5 * j.drive.rotor_inertia_kg_m2;
+  } else if (name.find("+wrist-motors-moved") != std::string::npos) {
     // Motor 5 in the forearm (link 3), motor 6 on link 4, both off-axis, tilted, with mass and
     // a transverse rotor inertia: joints 4..6 form one group whose rotors ride on its parent
     // link (5) and on a link inside it (6); every gyroscopic term is nonzero.

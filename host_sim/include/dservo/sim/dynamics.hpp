@@ -120,7 +120,8 @@ class Dynamics {
   };
   struct AbaRotor {
     bool present = false;
-    int carrier = 0;  // link that carries it (0 = base), < its joint
+    bool in_group = false;  // its joint is in a group of several joints
+    int carrier = 0;        // link that carries it (0 = base), < its joint
     double gear_ratio = 0.0;
     double axial_kg_m2 = 0.0, transverse_kg_m2 = 0.0;
     Vec3 axis = Vec3::UnitZ();  // carrier frame, unit
@@ -151,6 +152,7 @@ class Dynamics {
   RotorTerms rotors_;
   Vec3 gravity_m_s2_;
   std::array<DhParams, kMaxJoints> dh_{};
+  std::array<double, kMaxJoints> cos_alpha_{}, sin_alpha_{};
   std::array<Body, kMaxBodies> bodies_{};
   int body_count_ = 0;
   int payload_body_ = -1;
