@@ -11,7 +11,8 @@
 //   Plant/...: Plant::advance of one 1 ms period on the default scenario's kind of motion
 //              (tests/sim/reference_motion.hpp) for several RK4 sub-step counts, with the
 //              integration error of that count against a fine-step reference (200 sub-steps,
-//              5 µs) as counters, and the simulated seconds per wall second.
+//              5 µs) as counters: on that motion, on the plant test's six-joint sinusoids and
+//              the worst of the hard six-joint sinusoids; and the simulated seconds per second.
 //
 // The last lines print the ratios and the sub-step table, all from this run.
 #include <benchmark/benchmark.h>
@@ -20,6 +21,7 @@
 #include <kdl/chainfdsolver_recursive_newton_euler.hpp>
 #include <map>
 #include <random>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -129,10 +131,11 @@ void FdKdl(benchmark::State& state) {
   }
 }
 
-// Integration error of `substeps` against the fine-step reference, both motions (computed once
-// per sub-step count; deterministic).
+// Integration error of `substeps` against the fine-step reference, on the default scenario's
+// kind of motion, the six-joint sinusoids of the plant test, and the worst of the hard
+// six-joint sinusoids (computed once per sub-step count; deterministic).
 struct Accuracy {
-  dservo::sim::test::Deviation scenario, sinusoid;
+  dservo::sim::test::Deviation scenario, sinusoid, hard;
 };
 constexpr int kReferenceSubsteps = 200;
 
@@ -143,9 +146,20 @@ dservo::sim::PlantConfig config_with(int substeps, ForwardDynamics method) {
   return c;
 }
 
-const dservo::sim::test::MotionRecord& scenario_reference() {
-  static const dservo::sim::test::MotionRecord r = dservo::sim::test::scenario_motion(
-      puma(), config_with(kReferenceSubsteps, ForwardDynamics::kArticulatedBody));
+struct References {
+  References() {
+    using namespace dservo::sim::test;
+    const auto cfg = config_with(kReferenceSubsteps, ForwardDynamics::kArticulatedBody);
+    scenario = scenario_motion(puma(), cfg);
+    sinusoid = sinusoid_motion(puma(), cfg);
+    for (const Sinusoids& s : hard_sinusoids()) hard.push_back(sinusoid_motion(puma(), cfg, 1.0, s));
+  }
+  dservo::sim::test::MotionRecord scenario, sinusoid;
+  std::vector<dservo::sim::test::MotionRecord> hard;
+};
+
+const References& references() {
+  static const References r;
   return r;
 }
 
@@ -154,12 +168,18 @@ const Accuracy& accuracy(int substeps) {
   auto it = cache.find(substeps);
   if (it != cache.end()) return it->second;
   using namespace dservo::sim::test;
-  static const MotionRecord sin_ref =
-      sinusoid_motion(puma(), config_with(kReferenceSubsteps, ForwardDynamics::kArticulatedBody));
+  const References& ref = references();
   const auto cfg = config_with(substeps, ForwardDynamics::kArticulatedBody);
   Accuracy a;
-  a.scenario = deviation(puma(), scenario_motion(puma(), cfg), scenario_reference());
-  a.sinusoid = deviation(puma(), sinusoid_motion(puma(), cfg), sin_ref);
+  a.scenario = deviation(puma(), scenario_motion(puma(), cfg), ref.scenario);
+  a.sinusoid = deviation(puma(), sinusoid_motion(puma(), cfg), ref.sinusoid);
+  const std::vector<Sinusoids> hard = hard_sinusoids();
+  for (std::size_t k = 0; k < hard.size(); ++k) {
+    const Deviation d = deviation(puma(), sinusoid_motion(puma(), cfg, 1.0, hard[k]), ref.hard[k]);
+    a.hard.q_rad = std::max(a.hard.q_rad, d.q_rad);
+    a.hard.qd_rad_s = std::max(a.hard.qd_rad_s, d.qd_rad_s);
+    a.hard.motor_counts = std::max(a.hard.motor_counts, d.motor_counts);
+  }
   return cache.emplace(substeps, a).first->second;
 }
 
@@ -167,7 +187,7 @@ void PlantAdvance(benchmark::State& state, ForwardDynamics method) {
   const int substeps = static_cast<int>(state.range(0));
   const Accuracy& acc = accuracy(substeps);
   // The reference run's voltages, replayed: the plant moves as in the scenario.
-  const auto& volts = scenario_reference().v_c_V;
+  const auto& volts = references().scenario.v_c_V;
   dservo::sim::Plant plant(puma(), config_with(substeps, method));
   plant.set_locked_joints(0b111000u);
   JointVector q0(6);
@@ -183,12 +203,11 @@ void PlantAdvance(benchmark::State& state, ForwardDynamics method) {
       plant.reset(q0, JointVector::Zero(6));
     }
   }
-  state.counters["sim_s_per_s"] = benchmark::Counter(1e-3, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["err_q_rad"] = acc.scenario.q_rad;
   state.counters["err_counts"] = acc.scenario.motor_counts;
   state.counters["err_qd_rad_s"] = acc.scenario.qd_rad_s;
-  state.counters["sin_err_q_rad"] = acc.sinusoid.q_rad;
   state.counters["sin_err_counts"] = acc.sinusoid.motor_counts;
+  state.counters["hard_err_counts"] = acc.hard.motor_counts;
 }
 
 // Console output as usual, plus what the summary needs.
@@ -196,10 +215,16 @@ class SummaryReporter : public benchmark::ConsoleReporter {
  public:
   void ReportRuns(const std::vector<Run>& runs) override {
     ConsoleReporter::ReportRuns(runs);
+    // One figure per benchmark: the median when repeated (--benchmark_repetitions), else the run.
     for (const Run& r : runs) {
-      if (r.run_type == Run::RT_Iteration && r.iterations > 0) {
-        ns[r.benchmark_name()] = r.GetAdjustedRealTime();
-        counters[r.benchmark_name()] = r.counters;
+      const bool median = r.run_type == Run::RT_Aggregate && r.aggregate_name == "median";
+      const std::string name = r.run_name.str();
+      if ((r.run_type == Run::RT_Iteration && r.iterations > 0 && medians.count(name) == 0) ||
+          median) {
+        ns[name] = r.GetAdjustedRealTime();
+        cpu_ns[name] = r.GetAdjustedCPUTime();
+        counters[name] = r.counters;
+        if (median) medians.insert(name);
       }
     }
   }
@@ -207,7 +232,12 @@ class SummaryReporter : public benchmark::ConsoleReporter {
     const auto it = ns.find(name);
     return it == ns.end() ? 0.0 : it->second;
   }
-  std::map<std::string, double> ns;
+  double cpu(const std::string& name) const {
+    const auto it = cpu_ns.find(name);
+    return it == cpu_ns.end() ? 0.0 : it->second;
+  }
+  std::map<std::string, double> ns, cpu_ns;
+  std::set<std::string> medians;
   std::map<std::string, benchmark::UserCounters> counters;
 };
 
@@ -246,10 +276,12 @@ int main(int argc, char** argv) {
   const double aba = rep.get("Fd/aba/rotors"), llt = rep.get("Fd/llt/rotors");
   const double aba_l = rep.get("Fd/aba/links"), kdl = rep.get("Fd/kdl/ChainFdSolver_RNE");
   if (aba > 0 && llt > 0 && kdl > 0) {
+    const double aba_c = rep.cpu("Fd/aba/rotors"), kdl_c = rep.cpu("Fd/kdl/ChainFdSolver_RNE");
     std::printf(
-        "PUMA 560 forward dynamics, rotors: ABA %.0f ns, B + LLT %.0f ns, KDL ChainFdSolver_RNE "
-        "%.0f ns (ABA links only %.0f ns); KDL/ABA = %.2f, (B + LLT)/ABA = %.2f\n",
-        aba, llt, kdl, aba_l, kdl / aba, llt / aba);
+        "PUMA 560 forward dynamics, rotors (wall time): ABA %.0f ns, B + LLT %.0f ns, KDL "
+        "ChainFdSolver_RNE %.0f ns (ABA links only %.0f ns); KDL/ABA = %.2f, (B + LLT)/ABA = "
+        "%.2f; CPU time: ABA %.0f ns, KDL %.0f ns, KDL/ABA = %.2f\n",
+        aba, llt, kdl, aba_l, kdl / aba, llt / aba, aba_c, kdl_c, kdl_c / aba_c);
   }
   bool header = false;
   for (const int n : kSubsteps) {
@@ -258,25 +290,38 @@ int main(int argc, char** argv) {
     if (it == rep.counters.end()) continue;
     if (!header) {
       std::printf(
-          "RK4 sub-steps per 1 ms, PUMA 560 with rotors, ABA; error vs %d sub-steps:\n"
-          "%9s %8s %12s %11s %13s %14s %12s %15s\n",
-          kReferenceSubsteps, "substeps", "h_us", "max|dq|_rad", "max_counts", "max|dqd|_rad_s",
-          "sin_max|dq|", "us_per_sim_s", "sim_s_per_wall_s");
+          "RK4 sub-steps per 1 ms period, PUMA 560 with rotors, ABA; error against %d sub-steps "
+          "(counts: motor encoder counts), cost per simulated second (CPU time):\n"
+          "%8s %7s | %-34s | %-20s | %12s %14s\n"
+          "%8s %7s | %11s %8s %13s | %9s %10s | %12s %14s\n",
+          kReferenceSubsteps, "", "", "default scenario kind, 2 s", "six joints", "", "",
+          "substeps", "h_us", "max|dq|_rad", "counts", "max|dqd|_rad_s", "0.3s_cnt", "hard_cnt",
+          "us_per_sim_s", "sim_s_per_cpu_s");
       header = true;
     }
     const auto& c = it->second;
-    std::printf("%9d %8.1f %12.3g %11.3g %13.3g %14.3g %12.0f %15.1f\n", n, 1000.0 / n,
-                c.at("err_q_rad").value, c.at("err_counts").value, c.at("err_qd_rad_s").value,
-                c.at("sin_err_q_rad").value, rep.get(name) * 1e-3 * 1000.0,
-                1e9 / (rep.get(name) * 1000.0));
+    const double cpu_ns_per_period = rep.cpu(name);
+    std::printf("%8d %7.1f | %11.2e %8.2e %13.2e | %9.2e %10.2e | %12.1f %14.1f\n", n,
+                1000.0 / n, c.at("err_q_rad").value, c.at("err_counts").value,
+                c.at("err_qd_rad_s").value, c.at("sin_err_counts").value,
+                c.at("hard_err_counts").value, cpu_ns_per_period, 1e6 / cpu_ns_per_period);
   }
   const int def = dservo::sim::PlantConfig{}.substeps;
-  const double adv_aba = rep.get("Plant/advance/aba/" + std::to_string(def));
-  const double adv_llt = rep.get("Plant/advance/llt/" + std::to_string(def));
+  const double adv_aba = rep.cpu("Plant/advance/aba/" + std::to_string(def));
+  const double adv_llt = rep.cpu("Plant/advance/llt/" + std::to_string(def));
   if (adv_aba > 0 && adv_llt > 0) {
-    std::printf("Plant::advance at the default %d sub-steps: ABA %.0f ns, B + LLT %.0f ns per 1 ms "
-                "period; (B + LLT)/ABA = %.2f\n",
+    std::printf("Plant::advance at the default %d sub-steps (CPU time): ABA %.0f ns, B + LLT %.0f ns "
+                "per 1 ms period; (B + LLT)/ABA = %.2f\n",
                 def, adv_aba, adv_llt, adv_llt / adv_aba);
+  }
+  if (rep.counters.count("Plant/advance/aba/" + std::to_string(def)) != 0) {
+    // The reference itself: 200 against 1000 sub-steps on the six-joint sinusoids.
+    using namespace dservo::sim::test;
+    const auto fine = sinusoid_motion(puma(), config_with(1000, ForwardDynamics::kArticulatedBody));
+    const Deviation d = deviation(puma(), references().sinusoid, fine);
+    std::printf("reference check: %d against 1000 sub-steps, six-joint sinusoids: max|dq| = %.2e rad "
+                "(%.2e counts)\n",
+                kReferenceSubsteps, d.q_rad, d.motor_counts);
   }
   benchmark::Shutdown();
   return 0;

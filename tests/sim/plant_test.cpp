@@ -4,10 +4,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <string>
 
 #include "dservo/sim/design.hpp"
 #include "dservo/sim/plant.hpp"
 #include "kdl_reference.hpp"
+#include "reference_motion.hpp"
 
 namespace dservo::sim {
 namespace {
@@ -75,42 +78,51 @@ TEST(Motor, StepResponseWithViscousFrictionIsFirstOrderPlusIntegrator) {
   check_step_response(0.05);
 }
 
-// Fine-step reference: the same ZOH voltages, 1 µs RK4 steps (1000 sub-steps per 1 ms
-// period). Stated bound for the default 10 sub-steps (h = 0.1 ms) on the PUMA 560 over 0.3 s
-// of varying voltages: |q − q_ref| < 2e-7 rad, |q̇ − q̇_ref| < 1e-5 rad/s (measured 6.4e-8 rad
-// and 4.0e-6 rad/s; 2e-7 rad at the joint is below 0.002 counts of the 1000-count motor
-// encoder through a gear of 77).
-TEST(Integrator, TenSubstepsPerMillisecondMatchFineStepReferenceWithinStatedBound) {
+// Fine-step reference: the same voltages, 200 RK4 sub-steps (5 µs) per 1 ms period; the
+// default sub-step count (PlantConfig{}.substeps = 5, 200 µs) against it on the PUMA 560 with
+// rotors (motions: tests/sim/reference_motion.hpp). Bounds are 2-3x the values measured on
+// 2026-12-15 (printed below), in motor encoder counts, the resolution the firmware sees;
+// host_sim/README.md has the table for other sub-step counts and how the default was chosen.
+void expect_within(const char* what, const test::Deviation& d, double counts, double qd_rad_s) {
+  std::printf("integrator, %s: max |q - q_ref| = %.3g rad (%.3g counts), |qd - qd_ref| = %.3g rad/s\n",
+              what, d.q_rad, d.motor_counts, d.qd_rad_s);
+  ::testing::Test::RecordProperty(std::string(what) + "_counts", std::to_string(d.motor_counts));
+  EXPECT_LT(d.motor_counts, counts) << what;
+  EXPECT_LT(d.qd_rad_s, qd_rad_s) << what;
+}
+
+PlantConfig reference_config() {
+  PlantConfig c;
+  c.substeps = 200;
+  return c;
+}
+
+// The default scenario's kind of motion (joints 1-3 on quintic moves near their speed limits,
+// wrist held), 2 s: measured 1.6e-7 counts (9.5e-12 rad), 3.0e-9 rad/s.
+TEST(Integrator, DefaultSubstepsMatchFineStepReferenceOnTheDefaultScenarioKindOfMotion) {
   const ArmModel m = load_model_file(test::model_path("puma560.yaml"));
-  Plant coarse(m, PlantConfig{10, 3, 1});
-  Plant fine(m, PlantConfig{1000, 3, 1});
-  JointVector q0(6);
-  q0 << 0.1, 0.5, -1.0, 0.2, 0.4, -0.3;
-  coarse.reset(q0, JointVector::Zero(6));
-  fine.reset(q0, JointVector::Zero(6));
-  double worst_q = 0, worst_qd = 0;
-  for (int k = 0; k < 300; ++k) {
-    JointVector v(6);
-    const double t = k * 1e-3;
-    for (int i = 0; i < 6; ++i) v[i] = 3.0 * std::sin(kTwoPi * (2.0 + i) * t + i);
-    coarse.set_command_voltages(v);
-    fine.set_command_voltages(v);
-    coarse.advance(1e-3);
-    fine.advance(1e-3);
-    worst_q = std::max(worst_q,
-                       (coarse.true_state().q_rad - fine.true_state().q_rad).cwiseAbs().maxCoeff());
-    worst_qd =
-        std::max(worst_qd,
-                 (coarse.true_state().qd_rad_s - fine.true_state().qd_rad_s).cwiseAbs().maxCoeff());
-  }
-  RecordProperty("worst_q_rad", std::to_string(worst_q));
-  RecordProperty("worst_qd_rad_s", std::to_string(worst_qd));
-  std::printf("integrator: worst |q - q_ref| = %.3g rad, |qd - qd_ref| = %.3g rad/s\n", worst_q,
-              worst_qd);
-  EXPECT_LT(worst_q, 2e-7);
-  EXPECT_LT(worst_qd, 1e-5);
-  // the arm did move
-  EXPECT_GT((fine.true_state().q_rad - q0).cwiseAbs().maxCoeff(), 1e-3);
+  const test::MotionRecord coarse = test::scenario_motion(m, PlantConfig{});
+  const test::MotionRecord fine = test::scenario_motion(m, reference_config());
+  expect_within("scenario kind", test::deviation(m, coarse, fine), 5e-7, 1e-8);
+  // the arm did make the moves
+  EXPECT_NEAR(fine.q_rad.back()[0], 1.2, 1e-3);
+  EXPECT_GT(fine.qd_rad_s[800].cwiseAbs().maxCoeff(), 1.0);
+}
+
+// All six joints driven: 3 V sinusoids of 2..7 Hz for 0.3 s, measured 8.4e-3 counts
+// (6.9e-7 rad), 1.5e-5 rad/s; and the hardest of the six-joint motions the default was
+// chosen on, 10 V (amplifier saturation) for 1 s, measured 0.041 counts (3.3e-6 rad),
+// 2.6e-5 rad/s (4 sub-steps would give 0.117 counts there).
+TEST(Integrator, DefaultSubstepsMatchFineStepReferenceWithAllSixJointsDriven) {
+  const ArmModel m = load_model_file(test::model_path("puma560.yaml"));
+  const test::MotionRecord coarse = test::sinusoid_motion(m, PlantConfig{});
+  const test::MotionRecord fine = test::sinusoid_motion(m, reference_config());
+  expect_within("six-joint sinusoids", test::deviation(m, coarse, fine), 0.02, 5e-5);
+  EXPECT_GT((fine.q_rad.back() - fine.q_rad.front()).cwiseAbs().maxCoeff(), 1e-3);  // it moved
+  const test::Sinusoids saturating{10.0, 2.0, 1.0};
+  const test::MotionRecord hard = test::sinusoid_motion(m, PlantConfig{}, 1.0, saturating);
+  const test::MotionRecord hard_ref = test::sinusoid_motion(m, reference_config(), 1.0, saturating);
+  expect_within("saturating sinusoids", test::deviation(m, hard, hard_ref), 0.08, 8e-5);
 }
 
 TEST(Encoder, CountsAreFloorOfMotorAngleTimesCprOverTwoPi) {

@@ -9,7 +9,8 @@
 //    feedforward through the motor equations at the middle of each period, plus a
 //    proportional position loop of 20 rad/s on the true state at the period's start (smooth:
 //    no encoder quantisation, so two runs differ by integration error alone).
-//  - sinusoid_motion: 3 V sinusoids of 2..7 Hz on all six joints from a bent pose, 0.3 s.
+//  - sinusoid_motion: sinusoidal voltages on all six joints from a bent pose (by default 3 V
+//    of 2..7 Hz for 0.3 s; hard_sinusoids() lists harder ones, up to amplifier saturation).
 //
 // Both return the true state at the end of every period.
 #pragma once
@@ -108,8 +109,15 @@ inline MotionRecord scenario_motion(const ArmModel& m, const PlantConfig& config
   return rec;
 }
 
+/// Voltages amplitude_V sin(2π (base_hz + i) t + phase_step i) on joints i = 0..5.
+struct Sinusoids {
+  double amplitude_V = 3.0;
+  double base_hz = 2.0;
+  double phase_step_rad = 1.0;
+};
+
 inline MotionRecord sinusoid_motion(const ArmModel& m, const PlantConfig& config,
-                                    double duration_s = 0.3) {
+                                    double duration_s = 0.3, const Sinusoids& s = {}) {
   constexpr double kTwoPi = 6.283185307179586;
   Plant plant(m, config);
   JointVector q0(6);
@@ -120,7 +128,9 @@ inline MotionRecord sinusoid_motion(const ArmModel& m, const PlantConfig& config
   for (int k = 0; k < periods; ++k) {
     JointVector v(6);
     const double t = k * 1e-3;
-    for (int i = 0; i < 6; ++i) v[i] = 3.0 * std::sin(kTwoPi * (2.0 + i) * t + i);
+    for (int i = 0; i < 6; ++i) {
+      v[i] = s.amplitude_V * std::sin(kTwoPi * (s.base_hz + i) * t + s.phase_step_rad * i);
+    }
     plant.set_command_voltages(v);
     plant.advance(1e-3);
     rec.v_c_V.push_back(v);
@@ -128,6 +138,13 @@ inline MotionRecord sinusoid_motion(const ArmModel& m, const PlantConfig& config
     rec.qd_rad_s.push_back(plant.true_state().qd_rad_s);
   }
   return rec;
+}
+
+/// Harder six-joint motions for the integrator's worst case, 1 s each: small to saturating
+/// amplitudes (G_v = 4: 10 V is the amplifiers' 40 V limit), slow to fast.
+inline std::vector<Sinusoids> hard_sinusoids() {
+  return {{1.0, 2.0, 1.0}, {3.0, 2.0, 1.0}, {10.0, 2.0, 1.0},
+          {3.0, 0.5, 2.0}, {3.0, 5.0, 3.0}, {6.0, 1.0, 4.0}};
 }
 
 }  // namespace dservo::sim::test

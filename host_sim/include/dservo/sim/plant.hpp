@@ -21,7 +21,9 @@
 namespace dservo::sim {
 
 struct PlantConfig {
-  int substeps = 10;             ///< RK4 steps per advance() call (>= 1)
+  /// RK4 steps per advance() call (>= 1). 5 (200 µs in a 1 ms period) is chosen from the
+  /// measured error against a fine-step reference and the cost (host_sim/README.md).
+  int substeps = 5;
   int average_inertia_grid = 7;  ///< grid for b̄ (average_inertia_kg_m2), used for d of (7)
   std::uint64_t noise_seed = 1;  ///< tachometer noise generator seed (deterministic runs)
   /// Algorithm for q̈ on the step; both solve the same equations (agree to 1e-9, tested).
