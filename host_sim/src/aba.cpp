@@ -28,7 +28,8 @@
 // moves with a_{i−1} and q̈_i alone:
 //   a_i = a_{i−1} + S_i q̈_i + c_i,  c_i = q̇_i v_{i−1} ×m S_i,
 //   α_r = α_{i−1} + k_r a q̈_i + ĉ_r,  ĉ_r = k_r q̇_i ω_{i−1} × a.
-// Hence τ_i = Uᵀ a_{i−1} + D q̈_i + S_iᵀ (IA_i c_i + pA_i) + k_r aᵀ b_r, b_r = I_r ĉ_r + ω_r × I_r ω_r,
+// Hence τ_i = Uᵀ a_{i−1} + D q̈_i + S_iᵀ (IA_i c_i + pA_i) + k_r aᵀ b_r,
+//   b_r = I_r ĉ_r + ω_r × I_r ω_r,
 //   U = IA_i S_i + (k_r I_m a, 0),  D = S_iᵀ IA_i S_i + k_r² I_m,
 //   q̈_i = (u − Uᵀ a_{i−1}) / D,  u = τ_i − S_iᵀ (IA_i c_i + pA_i),
 // where k_r aᵀ b_r has gone because it is zero: I_r ĉ_r = I_t ĉ_r and
@@ -149,7 +150,8 @@ void Dynamics::build_aba_bodies() {
   for (int grp = 0; grp < group_count_; ++grp) {
     const int first = group_first_[static_cast<std::size_t>(grp)];
     const int last = group_first_[static_cast<std::size_t>(grp + 1)] - 1;
-    for (int i = first; i <= last; ++i) aba_rotors_[static_cast<std::size_t>(i)].in_group = last > first;
+    for (int i = first; i <= last; ++i)
+      aba_rotors_[static_cast<std::size_t>(i)].in_group = last > first;
   }
 }
 
@@ -163,13 +165,13 @@ void Dynamics::forward_dynamics_aba(const JointVector& q_rad, const JointVector&
                                     JointVector& qdd_rad_s2) const {
   Frames k;
   frames(q_rad, k);
-  std::array<Mat6, kMaxJoints + 1> IA;   // articulated inertia of link l's subtree
-  std::array<Vec6, kMaxJoints + 1> pA;   // its bias force
-  std::array<Vec6, kMaxJoints + 1> v;    // link velocity
-  std::array<Vec6, kMaxJoints + 1> S;    // joint l's motion axis (joint l moves link l)
-  std::array<Vec6, kMaxJoints + 1> c;    // velocity-product acceleration of joint l
-  std::array<Vec6, kMaxJoints + 1> a;    // link acceleration
-  std::array<Rotor, kMaxJoints> rotor;   // [joint index]
+  std::array<Mat6, kMaxJoints + 1> IA;  // articulated inertia of link l's subtree
+  std::array<Vec6, kMaxJoints + 1> pA;  // its bias force
+  std::array<Vec6, kMaxJoints + 1> v;   // link velocity
+  std::array<Vec6, kMaxJoints + 1> S;   // joint l's motion axis (joint l moves link l)
+  std::array<Vec6, kMaxJoints + 1> c;   // velocity-product acceleration of joint l
+  std::array<Vec6, kMaxJoints + 1> a;   // link acceleration
+  std::array<Rotor, kMaxJoints> rotor;  // [joint index]
   // One-joint steps: U, D, u; group steps: q̈_free = y − X a_parent.
   std::array<Vec6, kMaxJoints> U;
   std::array<double, kMaxJoints> D{}, u{};
@@ -182,11 +184,16 @@ void Dynamics::forward_dynamics_aba(const JointVector& q_rad, const JointVector&
   pA[0].setZero();
   for (int l = 1; l <= n_; ++l) {
     const auto il = static_cast<std::size_t>(l);
-    // Computed in locals and stored once: reading back freshly stored halves of a vector
-    // stalls the loads (store forwarding), measured as 30 % of the time.
+    // Computed in locals and stored once: reading back a vector freshly stored in halves stalls
+    // the loads on store forwarding (before, the rotors' steps cost 43 % more time for 12 %
+    // more instructions).
     const double* z = k.R[il - 1].data() + 6;  // z_{l-1}: column 2
     const double* o = k.p_m[il - 1].data();
-    const double Sl[6] = {z[0], z[1], z[2], o[1] * z[2] - o[2] * z[1], o[2] * z[0] - o[0] * z[2],
+    const double Sl[6] = {z[0],
+                          z[1],
+                          z[2],
+                          o[1] * z[2] - o[2] * z[1],
+                          o[2] * z[0] - o[0] * z[2],
                           o[0] * z[1] - o[1] * z[0]};
     const double qd = qd_rad_s[l - 1];
     const double* vp = v[il - 1].data();
@@ -213,7 +220,8 @@ void Dynamics::forward_dynamics_aba(const JointVector& q_rad, const JointVector&
       g[r] = R[r] * hl[0] + R[r + 3] * hl[1] + R[r + 6] * hl[2];
       h[r] = m * p[r] + g[r];
       for (int col = 0; col < 3; ++col) {
-        RI[r + 3 * col] = R[r] * Il[3 * col] + R[r + 3] * Il[1 + 3 * col] + R[r + 6] * Il[2 + 3 * col];
+        RI[r + 3 * col] =
+            R[r] * Il[3 * col] + R[r + 3] * Il[1 + 3 * col] + R[r + 6] * Il[2 + 3 * col];
       }
     }
     const double diag = p[0] * (h[0] + g[0]) + p[1] * (h[1] + g[1]) + p[2] * (h[2] + g[2]);
@@ -232,12 +240,12 @@ void Dynamics::forward_dynamics_aba(const JointVector& q_rad, const JointVector&
         M[3 + r + 6 * (3 + col)] = r == col ? m : 0.0;
       }
     }
-    M[3] = 0.0, M[4] = -h[2], M[5] = h[1];          // col 0, rows 3-5: h×ᵀ
-    M[9] = h[2], M[10] = 0.0, M[11] = -h[0];        // col 1
-    M[15] = -h[1], M[16] = h[0], M[17] = 0.0;       // col 2
-    M[18] = 0.0, M[19] = h[2], M[20] = -h[1];       // col 3, rows 0-2: h×
-    M[24] = -h[2], M[25] = 0.0, M[26] = h[0];       // col 4
-    M[30] = h[1], M[31] = -h[0], M[32] = 0.0;       // col 5
+    M[3] = 0.0, M[4] = -h[2], M[5] = h[1];     // col 0, rows 3-5: h×ᵀ
+    M[9] = h[2], M[10] = 0.0, M[11] = -h[0];   // col 1
+    M[15] = -h[1], M[16] = h[0], M[17] = 0.0;  // col 2
+    M[18] = 0.0, M[19] = h[2], M[20] = -h[1];  // col 3, rows 0-2: h×
+    M[24] = -h[2], M[25] = 0.0, M[26] = h[0];  // col 4
+    M[30] = h[1], M[31] = -h[0], M[32] = 0.0;  // col 5
     // p = v ×* (I v), with I v = (I ω + h × v_O, m v_O − h × ω).
     const double* w = vl;
     const double* vo = vl + 3;
@@ -275,7 +283,8 @@ void Dynamics::forward_dynamics_aba(const JointVector& q_rad, const JointVector&
     const double dI = r.axial_kg_m2 - r.transverse_kg_m2;
     double wa[3];
     cross(w_c, aw, wa);
-    const double scale = r.axial_kg_m2 * spin + dI * (aw[0] * w_c[0] + aw[1] * w_c[1] + aw[2] * w_c[2]);
+    const double scale =
+        r.axial_kg_m2 * spin + dI * (aw[0] * w_c[0] + aw[1] * w_c[1] + aw[2] * w_c[2]);
     x.axis = Vec3(aw[0], aw[1], aw[2]);
     x.bias_Nm = Vec3(scale * wa[0], scale * wa[1], scale * wa[2]);
     if (r.in_group || cr == 0) continue;
@@ -332,7 +341,8 @@ void Dynamics::forward_dynamics_aba(const JointVector& q_rad, const JointVector&
         double Ud[6];
         for (int row = 0; row < 6; ++row) Ud[row] = Ui[row] * inv;
         for (int col = 0; col < 6; ++col) {
-          for (int row = 0; row < 6; ++row) P[row + 6 * col] += A[row + 6 * col] - Ud[row] * Ui[col];
+          for (int row = 0; row < 6; ++row)
+            P[row + 6 * col] += A[row + 6 * col] - Ud[row] * Ui[col];
         }
         for (int row = 0; row < 6; ++row) pp[row] += bias[row] + ui * Ud[row];
       }

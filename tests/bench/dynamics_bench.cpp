@@ -152,7 +152,8 @@ struct References {
     const auto cfg = config_with(kReferenceSubsteps, ForwardDynamics::kArticulatedBody);
     scenario = scenario_motion(puma(), cfg);
     sinusoid = sinusoid_motion(puma(), cfg);
-    for (const Sinusoids& s : hard_sinusoids()) hard.push_back(sinusoid_motion(puma(), cfg, 1.0, s));
+    for (const Sinusoids& s : hard_sinusoids())
+      hard.push_back(sinusoid_motion(puma(), cfg, 1.0, s));
   }
   dservo::sim::test::MotionRecord scenario, sinusoid;
   std::vector<dservo::sim::test::MotionRecord> hard;
@@ -243,9 +244,94 @@ class SummaryReporter : public benchmark::ConsoleReporter {
 
 const int kSubsteps[] = {1, 2, 3, 4, 5, 6, 8, 10, 20};
 
+// --ir-loop=KIND:COUNT runs one thing COUNT times inside an ir_loop_* function and exits,
+// for counting instructions (valgrind --tool=callgrind, then the inclusive Ir of that
+// function / COUNT; set-up is outside it): fd-aba, fd-llt, fd-kdl (one forward dynamics of
+// the PUMA with rotors), advance-N / advance-llt-N (one 1 ms Plant::advance with N sub-steps,
+// ABA / B + LLT, on the default scenario's kind of motion).
+[[gnu::noinline]] double ir_loop_fd(const dservo::sim::Dynamics& dyn, ForwardDynamics method,
+                                    const States& s, int count) {
+  JointVector qdd(6);
+  double sink = 0.0;
+  for (int k = 0; k < count; ++k) {
+    const auto i = static_cast<std::size_t>(k & 63);
+    dyn.forward_dynamics(method, s.q[i], s.qd[i], s.tau[i], 0u, qdd);
+    sink += qdd[0];
+  }
+  return sink;
+}
+
+[[gnu::noinline]] double ir_loop_kdl(KDL::ChainFdSolver_RNE& fd,
+                                     const std::vector<KDL::JntArray>& q,
+                                     const std::vector<KDL::JntArray>& qd,
+                                     const std::vector<KDL::JntArray>& tau,
+                                     const KDL::Wrenches& f_ext, int count) {
+  KDL::JntArray out(6);
+  double sink = 0.0;
+  for (int k = 0; k < count; ++k) {
+    const auto i = static_cast<std::size_t>(k & 63);
+    fd.CartToJnt(q[i], qd[i], tau[i], f_ext, out);
+    sink += out(0);
+  }
+  return sink;
+}
+
+[[gnu::noinline]] double ir_loop_advance(dservo::sim::Plant& plant,
+                                         const std::vector<JointVector>& volts, int count) {
+  double sink = 0.0;
+  for (int k = 0; k < count; ++k) {
+    plant.set_command_voltages(volts[static_cast<std::size_t>(k) % volts.size()]);
+    plant.advance(1e-3);
+    sink += plant.true_state().q_rad[0];
+  }
+  return sink;
+}
+
+double ir_loop(const std::string& kind, int count) {
+  const States s;
+  if (kind == "fd-aba" || kind == "fd-llt") {
+    const dservo::sim::Dynamics dyn(puma(), RotorTerms::kIncluded);
+    return ir_loop_fd(
+        dyn, kind == "fd-aba" ? ForwardDynamics::kArticulatedBody : ForwardDynamics::kMassMatrix, s,
+        count);
+  }
+  if (kind == "fd-kdl") {
+    const KDL::Chain chain = dservo::sim::test::kdl_chain(puma(), true);
+    KDL::ChainFdSolver_RNE fd(chain, KDL::Vector(0, 0, -9.81));
+    const KDL::Wrenches no_wrench(chain.getNrOfSegments(), KDL::Wrench::Zero());
+    return ir_loop_kdl(fd, to_kdl(s.q), to_kdl(s.qd), to_kdl(s.tau), no_wrench, count);
+  }
+  if (kind.rfind("advance-", 0) == 0) {
+    // advance-N (ABA) or advance-llt-N (B + LLT)
+    const bool llt = kind.rfind("advance-llt-", 0) == 0;
+    const auto cfg =
+        config_with(std::stoi(kind.substr(llt ? 12 : 8)),
+                    llt ? ForwardDynamics::kMassMatrix : ForwardDynamics::kArticulatedBody);
+    const auto volts = dservo::sim::test::scenario_motion(puma(), cfg).v_c_V;
+    dservo::sim::Plant plant(puma(), cfg);
+    plant.set_locked_joints(0b111000u);
+    JointVector q0(6);
+    q0 << 0.0, 0.7853981633974483, -1.5707963267948966, 0.0, 0.7853981633974483, 0.0;
+    plant.reset(q0, JointVector::Zero(6));
+    return ir_loop_advance(plant, volts, count);
+  }
+  std::fprintf(stderr, "--ir-loop: unknown kind '%s'\n", kind.c_str());
+  return 0.0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (argc == 2 && std::string(argv[1]).rfind("--ir-loop=", 0) == 0) {
+    const std::string arg = std::string(argv[1]).substr(10);
+    const auto colon = arg.find(':');
+    const std::string kind = arg.substr(0, colon);
+    const int count = colon == std::string::npos ? 10000 : std::stoi(arg.substr(colon + 1));
+    const double sink = ir_loop(kind, count);
+    std::printf("ir_loop %s x %d (checksum %g): Ir per call = inclusive Ir of ir_loop_* / %d\n",
+                kind.c_str(), count, sink, count);
+    return 0;
+  }
   benchmark::RegisterBenchmark("Terms/ours/links", TermsOurs, RotorTerms::kExcluded);
   benchmark::RegisterBenchmark("Terms/ours/links+rotors", TermsOurs, RotorTerms::kIncluded);
   benchmark::RegisterBenchmark("Terms/kdl/ChainDynParam", TermsKdl);
@@ -257,10 +343,11 @@ int main(int argc, char** argv) {
                                RotorTerms::kExcluded);
   benchmark::RegisterBenchmark("Fd/kdl/ChainFdSolver_RNE", FdKdl);
   auto* sweep = benchmark::RegisterBenchmark("Plant/advance/aba", PlantAdvance,
-                                           ForwardDynamics::kArticulatedBody);
+                                             ForwardDynamics::kArticulatedBody);
   for (const int n : kSubsteps) sweep->Arg(n);
   benchmark::RegisterBenchmark("Plant/advance/llt", PlantAdvance, ForwardDynamics::kMassMatrix)
-      ->Arg(dservo::sim::PlantConfig{}.substeps);
+      ->Arg(dservo::sim::PlantConfig{}.substeps)
+      ->Arg(10);  // the plant's step before the ABA
   benchmark::Initialize(&argc, argv);
   SummaryReporter rep;
   benchmark::RunSpecifiedBenchmarks(&rep);
@@ -301,27 +388,31 @@ int main(int argc, char** argv) {
     }
     const auto& c = it->second;
     const double cpu_ns_per_period = rep.cpu(name);
-    std::printf("%8d %7.1f | %11.2e %8.2e %13.2e | %9.2e %10.2e | %12.1f %14.1f\n", n,
-                1000.0 / n, c.at("err_q_rad").value, c.at("err_counts").value,
-                c.at("err_qd_rad_s").value, c.at("sin_err_counts").value,
-                c.at("hard_err_counts").value, cpu_ns_per_period, 1e6 / cpu_ns_per_period);
+    std::printf("%8d %7.1f | %11.2e %8.2e %13.2e | %9.2e %10.2e | %12.1f %14.1f\n", n, 1000.0 / n,
+                c.at("err_q_rad").value, c.at("err_counts").value, c.at("err_qd_rad_s").value,
+                c.at("sin_err_counts").value, c.at("hard_err_counts").value, cpu_ns_per_period,
+                1e6 / cpu_ns_per_period);
   }
   const int def = dservo::sim::PlantConfig{}.substeps;
   const double adv_aba = rep.cpu("Plant/advance/aba/" + std::to_string(def));
   const double adv_llt = rep.cpu("Plant/advance/llt/" + std::to_string(def));
-  if (adv_aba > 0 && adv_llt > 0) {
-    std::printf("Plant::advance at the default %d sub-steps (CPU time): ABA %.0f ns, B + LLT %.0f ns "
-                "per 1 ms period; (B + LLT)/ABA = %.2f\n",
-                def, adv_aba, adv_llt, adv_llt / adv_aba);
+  const double adv_llt10 = rep.cpu("Plant/advance/llt/10");
+  if (adv_aba > 0 && adv_llt > 0 && adv_llt10 > 0) {
+    std::printf(
+        "Plant::advance per 1 ms period (CPU time): ABA at the default %d sub-steps %.0f ns, "
+        "B + LLT at %d %.0f ns, B + LLT at 10 (the step before) %.0f ns; %.2fx and %.2fx "
+        "the ABA's\n",
+        def, adv_aba, def, adv_llt, adv_llt10, adv_llt / adv_aba, adv_llt10 / adv_aba);
   }
   if (rep.counters.count("Plant/advance/aba/" + std::to_string(def)) != 0) {
     // The reference itself: 200 against 1000 sub-steps on the six-joint sinusoids.
     using namespace dservo::sim::test;
     const auto fine = sinusoid_motion(puma(), config_with(1000, ForwardDynamics::kArticulatedBody));
     const Deviation d = deviation(puma(), references().sinusoid, fine);
-    std::printf("reference check: %d against 1000 sub-steps, six-joint sinusoids: max|dq| = %.2e rad "
-                "(%.2e counts)\n",
-                kReferenceSubsteps, d.q_rad, d.motor_counts);
+    std::printf(
+        "reference check: %d against 1000 sub-steps, six-joint sinusoids: max|dq| = %.2e rad "
+        "(%.2e counts)\n",
+        kReferenceSubsteps, d.q_rad, d.motor_counts);
   }
   benchmark::Shutdown();
   return 0;

@@ -49,7 +49,8 @@ ArmModel arm(const std::string& name) {
   if (name.find("+transverse") != std::string::npos) {
     // Rotors with a transverse inertia of 0.5 I_m (the shipped file has none): the rotor
     // turning with its carrier counts in every direction, not only along its axis.
-    for (Joint& j : m.joints) j.drive.rotor_transverse_inertia_kg_m2 = 0.5 * j.drive.rotor_inertia_kg_m2;
+    for (Joint& j : m.joints)
+      j.drive.rotor_transverse_inertia_kg_m2 = 0.5 * j.drive.rotor_inertia_kg_m2;
   } else if (name.find("+wrist-motors-moved") != std::string::npos) {
     // Motor 5 in the forearm (link 3), motor 6 on link 4, both off-axis, tilted, with mass and
     // a transverse rotor inertia: joints 4..6 form one group whose rotors ride on its parent
@@ -116,9 +117,10 @@ TEST_P(Aba, AgreesWithMassMatrixLltAndClosesInverseDynamics) {
     worst_fd = std::max(worst_fd, rel_err(qdd_aba, qdd_llt));
     worst_id = std::max(worst_id, rel_err(tau_back, tau));
   }
-  std::printf("%s, rotors %s: worst relative |qdd_ABA - qdd_LLT| = %.2e, |ID(FD(tau)) - tau| = %.2e\n",
-              GetParam().arm.c_str(), GetParam().rotors == RotorTerms::kIncluded ? "on" : "off",
-              worst_fd, worst_id);
+  std::printf(
+      "%s, rotors %s: worst relative |qdd_ABA - qdd_LLT| = %.2e, |ID(FD(tau)) - tau| = %.2e\n",
+      GetParam().arm.c_str(), GetParam().rotors == RotorTerms::kIncluded ? "on" : "off", worst_fd,
+      worst_id);
   RecordProperty("worst_rel_err_fd", std::to_string(worst_fd));
   RecordProperty("worst_rel_err_id", std::to_string(worst_id));
   EXPECT_LT(worst_fd, kTol);

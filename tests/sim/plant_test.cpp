@@ -84,8 +84,9 @@ TEST(Motor, StepResponseWithViscousFrictionIsFirstOrderPlusIntegrator) {
 // 2026-12-15 (printed below), in motor encoder counts, the resolution the firmware sees;
 // host_sim/README.md has the table for other sub-step counts and how the default was chosen.
 void expect_within(const char* what, const test::Deviation& d, double counts, double qd_rad_s) {
-  std::printf("integrator, %s: max |q - q_ref| = %.3g rad (%.3g counts), |qd - qd_ref| = %.3g rad/s\n",
-              what, d.q_rad, d.motor_counts, d.qd_rad_s);
+  std::printf(
+      "integrator, %s: max |q - q_ref| = %.3g rad (%.3g counts), |qd - qd_ref| = %.3g rad/s\n",
+      what, d.q_rad, d.motor_counts, d.qd_rad_s);
   ::testing::Test::RecordProperty(std::string(what) + "_counts", std::to_string(d.motor_counts));
   EXPECT_LT(d.motor_counts, counts) << what;
   EXPECT_LT(d.qd_rad_s, qd_rad_s) << what;

@@ -31,9 +31,9 @@ struct MotionRecord {
 };
 
 struct Deviation {
-  double q_rad = 0.0;        ///< max over periods and joints of |q − q_ref|
-  double qd_rad_s = 0.0;     ///< max |q̇ − q̇_ref|
-  double motor_counts = 0.0; ///< max |k_r (q − q_ref)| cpr / 2π: the error in encoder counts
+  double q_rad = 0.0;         ///< max over periods and joints of |q − q_ref|
+  double qd_rad_s = 0.0;      ///< max |q̇ − q̇_ref|
+  double motor_counts = 0.0;  ///< max |k_r (q − q_ref)| cpr / 2π: the error in encoder counts
 };
 
 inline Deviation deviation(const ArmModel& m, const MotionRecord& a, const MotionRecord& ref) {
@@ -44,9 +44,9 @@ inline Deviation deviation(const ArmModel& m, const MotionRecord& a, const Motio
       const double e = std::abs(a.q_rad[k][i] - ref.q_rad[k][i]);
       d.q_rad = std::max(d.q_rad, e);
       d.qd_rad_s = std::max(d.qd_rad_s, std::abs(a.qd_rad_s[k][i] - ref.qd_rad_s[k][i]));
-      d.motor_counts = std::max(d.motor_counts, e * std::abs(dr.gear_ratio) *
-                                                    static_cast<double>(dr.encoder_cpr) /
-                                                    6.283185307179586);
+      d.motor_counts =
+          std::max(d.motor_counts, e * std::abs(dr.gear_ratio) *
+                                       static_cast<double>(dr.encoder_cpr) / 6.283185307179586);
     }
   }
   return d;
@@ -93,8 +93,8 @@ inline MotionRecord scenario_motion(const ArmModel& m, const PlantConfig& config
       const Drive& d = m.joints[static_cast<std::size_t>(i)].drive;
       const double w_m = d.gear_ratio * qd[i];
       const double friction =
-          d.viscous_Nm_s_rad * w_m +
-          std::tanh(w_m / d.coulomb_smoothing_rad_s) * (w_m > 0.0 ? d.coulomb_pos_Nm : d.coulomb_neg_Nm);
+          d.viscous_Nm_s_rad * w_m + std::tanh(w_m / d.coulomb_smoothing_rad_s) *
+                                         (w_m > 0.0 ? d.coulomb_pos_Nm : d.coulomb_neg_Nm);
       const double current = (tau[i] / d.gear_ratio + friction) / d.k_t_Nm_A;
       const double v_a = d.R_a_ohm * current + d.k_v_V_s_rad * w_m;
       const double e = q_plan_t0[i] - plant.true_state().q_rad[i];

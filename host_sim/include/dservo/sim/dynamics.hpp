@@ -104,8 +104,8 @@ class Dynamics {
     Mat3 inertia_kg_m2 = Mat3::Zero();  // about the CoM, carrier frame
     int spin_joint = -1;                // rotor: joint index (0-based) that spins it
     double gear_ratio = 0.0;
-    Vec3 axis = Vec3::UnitZ();  // spin axis, carrier frame
-    double axial_inertia_kg_m2 = 0.0;       // rotor: I_m (inertia_kg_m2 = I_t (1 − aaᵀ) + I_m aaᵀ)
+    Vec3 axis = Vec3::UnitZ();         // spin axis, carrier frame
+    double axial_inertia_kg_m2 = 0.0;  // rotor: I_m (inertia_kg_m2 = I_t (1 − aaᵀ) + I_m aaᵀ)
     double transverse_inertia_kg_m2 = 0.0;  // rotor: I_t
   };
 
