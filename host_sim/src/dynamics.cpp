@@ -13,6 +13,8 @@ Dynamics::Dynamics(const ArmModel& model, RotorTerms rotors)
   for (int i = 0; i < n_; ++i) {
     const Joint& j = model.joints[static_cast<std::size_t>(i)];
     dh_[static_cast<std::size_t>(i)] = j.dh;
+    cos_alpha_[static_cast<std::size_t>(i)] = std::cos(j.dh.alpha_rad);
+    sin_alpha_[static_cast<std::size_t>(i)] = std::sin(j.dh.alpha_rad);
     Body& link = bodies_[static_cast<std::size_t>(body_count_++)];
     link.carrier = i + 1;
     link.mass_kg = j.link.mass_kg;
@@ -34,6 +36,8 @@ Dynamics::Dynamics(const ArmModel& model, RotorTerms rotors)
           d.rotor_transverse_inertia_kg_m2 * (Mat3::Identity() - aa) + d.rotor_inertia_kg_m2 * aa;
       motor.spin_joint = i;
       motor.gear_ratio = d.gear_ratio;
+      motor.axial_inertia_kg_m2 = d.rotor_inertia_kg_m2;
+      motor.transverse_inertia_kg_m2 = d.rotor_transverse_inertia_kg_m2;
     }
   }
   payload_body_ = body_count_++;
@@ -47,9 +51,10 @@ void Dynamics::set_payload(const Payload& payload) {
   b.mass_kg = payload.mass_kg;
   b.com_m = payload.com_m;
   b.inertia_kg_m2 = payload.inertia_kg_m2;
+  build_aba_bodies();
 }
 
-void Dynamics::kinematics(const JointVector& q_rad, Kinematics& k) const {
+void Dynamics::frames(const JointVector& q_rad, Frames& k) const {
   k.R[0].setIdentity();
   k.p_m[0].setZero();
   for (int l = 1; l <= n_; ++l) {
@@ -57,12 +62,22 @@ void Dynamics::kinematics(const JointVector& q_rad, Kinematics& k) const {
     const DhParams& dh = dh_[il - 1];
     const double theta = q_rad[l - 1] + dh.theta_offset_rad;
     const double ct = std::cos(theta), st = std::sin(theta);
-    const double ca = std::cos(dh.alpha_rad), sa = std::sin(dh.alpha_rad);
-    Mat3 A;
-    A << ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca;
-    k.p_m[il] = k.p_m[il - 1] + k.R[il - 1] * Vec3(dh.a_m * ct, dh.a_m * st, dh.d_m);
-    k.R[il] = k.R[il - 1] * A;
+    const double ca = cos_alpha_[il - 1], sa = sin_alpha_[il - 1];
+    // R_l = R_{l-1} Rz(θ) Rx(α), column by column: x_l = ct x + st y, then y and z of the
+    // frame turned by θ are turned by α about x_l.
+    const Mat3& P = k.R[il - 1];
+    const Vec3 x = ct * P.col(0) + st * P.col(1);
+    const Vec3 y = ct * P.col(1) - st * P.col(0);
+    Mat3& R = k.R[il];
+    R.col(0) = x;
+    R.col(1) = ca * y + sa * P.col(2);
+    R.col(2) = ca * P.col(2) - sa * y;
+    k.p_m[il] = k.p_m[il - 1] + dh.a_m * x + dh.d_m * P.col(2);
   }
+}
+
+void Dynamics::kinematics(const JointVector& q_rad, Kinematics& k) const {
+  frames(q_rad, k);
   for (int b = 0; b < body_count_; ++b) {
     const auto ib = static_cast<std::size_t>(b);
     const Body& body = bodies_[ib];
@@ -210,6 +225,48 @@ void Dynamics::forward_dynamics(const JointVector& q_rad, const JointVector& qd_
   const JointVector rhs = tau_Nm - h;
   Eigen::LLT<JointMatrix> llt(B);
   qdd_rad_s2 = llt.solve(rhs);
+}
+
+void Dynamics::forward_dynamics(const JointVector& q_rad, const JointVector& qd_rad_s,
+                                const JointVector& tau_Nm, std::uint32_t held_mask,
+                                JointVector& qdd_rad_s2) const {
+  const std::uint32_t held = held_mask & ((1u << static_cast<unsigned>(n_)) - 1u);
+  if (held == 0u) {
+    forward_dynamics(q_rad, qd_rad_s, tau_Nm, qdd_rad_s2);
+    return;
+  }
+  JointMatrix B;
+  JointVector c_qd(n_), g(n_);
+  terms(q_rad, qd_rad_s, B, c_qd, g);
+  // Gather the driven joints' rows and columns; the held joints' q̈ is zero, so their columns
+  // drop out of the driven rows.
+  std::array<int, kMaxJoints> driven{};
+  int nd = 0;
+  for (int i = 0; i < n_; ++i) {
+    if (((held >> i) & 1u) == 0u) driven[static_cast<std::size_t>(nd++)] = i;
+  }
+  qdd_rad_s2 = JointVector::Zero(n_);
+  if (nd == 0) return;
+  JointMatrix Bdd(nd, nd);
+  JointVector rhs(nd);
+  for (int r = 0; r < nd; ++r) {
+    const int i = driven[static_cast<std::size_t>(r)];
+    rhs[r] = tau_Nm[i] - c_qd[i] - g[i];
+    for (int c = 0; c < nd; ++c) Bdd(r, c) = B(i, driven[static_cast<std::size_t>(c)]);
+  }
+  Eigen::LLT<JointMatrix> llt(Bdd);  // a principal submatrix of a positive definite B
+  const JointVector x = llt.solve(rhs);
+  for (int r = 0; r < nd; ++r) qdd_rad_s2[driven[static_cast<std::size_t>(r)]] = x[r];
+}
+
+void Dynamics::forward_dynamics(ForwardDynamics method, const JointVector& q_rad,
+                                const JointVector& qd_rad_s, const JointVector& tau_Nm,
+                                std::uint32_t held_mask, JointVector& qdd_rad_s2) const {
+  if (method == ForwardDynamics::kArticulatedBody) {
+    forward_dynamics_aba(q_rad, qd_rad_s, tau_Nm, held_mask, qdd_rad_s2);
+  } else {
+    forward_dynamics(q_rad, qd_rad_s, tau_Nm, held_mask, qdd_rad_s2);
+  }
 }
 
 void Dynamics::coriolis_matrix(const JointVector& q_rad, const JointVector& qd_rad_s,
