@@ -39,6 +39,20 @@ set(DSERVO_SANITIZE "" CACHE STRING "Sanitizers, e.g. address,undefined or threa
 if(DSERVO_SANITIZE)
   add_compile_options(-fsanitize=${DSERVO_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${DSERVO_SANITIZE})
+  # GCC 12 with -fsanitize=address at -O1 warns falsely that std::regex's NFA states
+  # (libstdc++'s regex_automaton.h) may be used uninitialized (GCC bug 105616); the warning
+  # stays an error in every other build.
+  add_compile_options($<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
+  if(DSERVO_SANITIZE MATCHES "address")
+    # Under AddressSanitizer Eigen stops relying on malloc's 16-byte alignment and over-aligns
+    # its heap blocks by hand (an offset stored before each block), while Debian's libkdl was
+    # built with plain malloc: a KDL object built in the library and destroyed by an inline
+    # destructor of ours is freed at the wrong address (heap-buffer-overflow in
+    # Eigen::internal::handmade_aligned_free). Keep Eigen's ordinary glibc choice, as in every
+    # other build and in libkdl; its eigen_assert (asan is a Debug build) checks that every
+    # block malloc returns is 16-byte aligned.
+    add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
+  endif()
 endif()
 
 if(DSERVO_HOST OR DSERVO_BOARD_TESTS)

@@ -50,3 +50,11 @@ endif()
 if(TARGET dservo_sim)
   dservo_add_fuzzer(fuzz_model SOURCES model_fuzz.cpp LIBS dservo_sim ARGS ${text_args})
 endif()
+
+# Stateful harnesses: a joint controller and its drive in a closed loop under a scripted bus
+# (every scalar set), and the system bus's set-point stream.
+dservo_add_fuzzer(fuzz_stream SOURCES stream_fuzz.cpp LIBS dservo_protocol ARGS -max_len=2048)
+if(TARGET dservo_sim_drive AND TARGET dservo_joint)
+  dservo_add_fuzzer(fuzz_joint_drive SOURCES joint_drive_fuzz.cpp LIBS dservo_joint dservo_sim_drive
+                    ARGS -max_len=4096)
+endif()

@@ -29,6 +29,8 @@ declare -A files=(
   [fuzz_ff_table]="firmware/app/src/config.cpp"
   [fuzz_scenario]="tools/dservo/scenario.cpp"
   [fuzz_model]="host_sim/src/model.cpp"
+  [fuzz_joint_drive]="firmware/joint/src/joint.cpp firmware/joint/src/supervisor.cpp firmware/joint/src/bringup.cpp firmware/joint/src/control_step.cpp firmware/joint/src/states.cpp host_sim/drive/src/drive_node.cpp"
+  [fuzz_stream]="firmware/protocol/src/stream.cpp"
 )
 for h in "${harnesses[@]}"; do
   bin=$build/tests/fuzz/$h

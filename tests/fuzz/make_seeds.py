@@ -95,6 +95,25 @@ def main():
                 d = os.path.join(CORPUS, harness)
                 os.makedirs(d, exist_ok=True)
                 shutil.copyfile(os.path.join(REPO, src, name), os.path.join(d, "seed-" + name))
+    # Joint and drive in a closed loop: a clean run in each scalar set (the script ends at once),
+    # and runs with a few bus faults after start-up (pass = 0x00; drop 0x01, corrupt 0x02,
+    # duplicate 0x03, replay 0x04, inject 0x05, NMT 0x06, fault reset 0x07 in the low nibble).
+    for scalar in range(3):
+        write("fuzz_joint_drive", f"seed-clean-{scalar}", bytes([scalar]))
+        script = bytes([0, 0]) * 150
+        for op in (0x01, 0x11, 0x02, 0x12, 0x03, 0x13, 0x04, 0x06, 0x07):
+            script += bytes([op, 0x21]) + bytes([0, 0]) * 20
+        write("fuzz_joint_drive", f"seed-faults-{scalar}", bytes([scalar]) + script)
+    # The set-point stream: P = 2, O = 240, W = 3, from SYNC 1; a knot for 4 cycles ahead on the
+    # even grid, SYNCs in between (op 2: knot, part A first; op 0: SYNC + 1).
+    st = bytes([1, 15, 2, 0])
+    for i in range(60):
+        if i % 2 == 0:
+            st += bytes([2, 4]) + struct.pack("<iihh", 1000 * i, 2000, 5, -7)
+        st += bytes([0])
+    write("fuzz_stream", "seed-grid", st)
+    st_rest = bytes([1, 15, 2, 0]) + bytes([0x12, 4]) + struct.pack("<iihh", 5, 0, 0, 0) + bytes([0]) * 20
+    write("fuzz_stream", "seed-rest", st_rest)
     write("fuzz_ff_table", "seed-table", bytes([1]) + b"# planned\nt_s,d_Nm\n0,0.5\n0.001,-1.25\n0.002,3\n")
     write("fuzz_ff_table", "seed-crlf", bytes([0]) + b"t_s,d_Nm\r\n0,1e3\r\n0.0001,-1e4\r\n")
 

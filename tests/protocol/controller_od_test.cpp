@@ -128,6 +128,15 @@ TEST(ControllerOd, ValueSetsAndCrossObjectRulesHaveTheirAbortCodes) {
   EXPECT_EQ(s.write(0x1019, 0, 1, 100), sdo::abort_code::kParameterIncompatible);
   EXPECT_EQ(s.write(0x1019, 0, 1, 120), 0u);
   EXPECT_EQ(s.write(0x1800, 6, 1, 121), sdo::abort_code::kParameterIncompatible);  // > O
+  // The knot window 0x2109 x 0x60C2 sub 1 (3 knots x 8 cycles now) stays shorter than one
+  // counter period 0x1019: 24 divides by both periods but equals the window, 48 is longer (the
+  // SYNC start value first moved below both).
+  EXPECT_EQ(s.write(0x1800, 6, 1, 4), 0u);
+  EXPECT_EQ(s.write(0x1019, 0, 1, 24), sdo::abort_code::kParameterIncompatible);
+  EXPECT_EQ(s.write(0x1019, 0, 1, 48), 0u);
+  EXPECT_EQ(s.write(0x1019, 0, 1, 120), 0u);
+  EXPECT_EQ(s.write(0x60C2, 1, 1, 40), sdo::abort_code::kParameterIncompatible);  // 3 x 40 = 120
+  EXPECT_EQ(s.write(0x60C2, 1, 1, 30), 0u);                                       // 3 x 30 = 90
   EXPECT_EQ(s.write(0x607D, 1, 4, 32000000), sdo::abort_code::kMaxLessThanMin);
   EXPECT_EQ(s.write(0x607D, 2, 4, static_cast<uint32_t>(-32000000)), sdo::abort_code::kMaxLessThanMin);
   EXPECT_EQ(s.write(0x607D, 1, 4, static_cast<uint32_t>(-1000)), 0u);

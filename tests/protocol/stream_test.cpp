@@ -267,3 +267,33 @@ TEST(ControllerStatusword, StatePatternPlusModeAndManufacturerBits) {
   ASSERT_TRUE(dp::cia402::decode_statusword(sys::controller_statusword(s), decoded));
   EXPECT_EQ(decoded, dp::cia402::State::kQuickStopActive);
 }
+
+// A part left alone (its partner lost) is dropped once a knot period has passed: 15 knots
+// later, a part that happens to carry the same 4-bit alive counter would otherwise complete a
+// knot from the fields of two different knots.
+TEST(Stream, APartAloneForAKnotPeriodNeverPairsWithALaterFrameOfTheSameCounter) {
+  Supervisor s;
+  Joint j;  // P = 2, O = 240, W = 3
+  uint8_t now = 100;
+  sys::stream_at_sync(j.cfg, j.st, now);
+  const sys::Knot first = s.make(104, 1111, 10, 1, 1);
+  EXPECT_EQ(j.rx(s.part_a(first), now), sys::KnotEvent::kHalf);
+  (void)s.part_b(first);  // lost on the bus
+  // The next 14 knots are lost whole; the 15th loses part A: its part B carries the counter of
+  // the first knot's part A again.
+  sys::Knot later;
+  for (int n = 1; n <= 15; ++n) {
+    now = sys::sync_add(now, 1, 240);
+    sys::stream_at_sync(j.cfg, j.st, now);
+    now = sys::sync_add(now, 1, 240);
+    sys::stream_at_sync(j.cfg, j.st, now);
+    later = s.make(sys::sync_add(now, 4, 240), 2222, 20, 2, 2);
+    (void)s.part_a(later);
+    if (n < 15) (void)s.part_b(later);
+  }
+  const dp::Frame b = s.part_b(later);  // tag 134: with part A's low nibble, tag 136 is in the window
+  EXPECT_EQ(b.data[1] & 0x0F, 0);       // the first knot's part A had counter 0 too
+  EXPECT_EQ(j.rx(b, now), sys::KnotEvent::kHalf);
+  EXPECT_EQ(j.st.count, 0u);
+  EXPECT_GE(j.st.counters.incomplete, 1u);
+}

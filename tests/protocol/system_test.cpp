@@ -196,7 +196,7 @@ TEST(SystemFrames, MappingsInTheDictionaryDescribeTheEncodedBits) {
     uint64_t raw = 0;
     for (unsigned k = 0; k < bits; ++k) {
       const unsigned b = at + k;
-      if ((f.data[b / 8] >> (b % 8)) & 1u) raw |= uint64_t{1} << k;
+      if ((static_cast<unsigned>(f.data[b / 8]) >> (b % 8)) & 1u) raw |= uint64_t{1} << k;
     }
     return raw;
   };

@@ -206,13 +206,6 @@ TEST(AbaRotors, RotorTermsChangeTheAccelerationFarBeyondTheTolerance) {
 
 // Without rotors (what KDL can express exactly), the ABA against Orocos KDL's forward dynamics.
 TEST(AbaKdl, MatchesKdlChainFdSolverRneWithoutRotors) {
-#if defined(__SANITIZE_ADDRESS__)
-  // KDL's ChainFdSolver_RNE has an inline destructor that frees Eigen matrices allocated inside
-  // the (unsanitized) library; under AddressSanitizer Eigen stops assuming that malloc aligns
-  // to 16 bytes, so that destructor frees them as if Eigen had over-aligned them (a heap error
-  // in KDL's memory, not in ours). The comparison runs in the other builds.
-  GTEST_SKIP() << "KDL's ChainFdSolver_RNE cannot be destroyed in an AddressSanitizer build";
-#endif
   for (const std::string& name : arms()) {
     const ArmModel m = arm(name);
     const Dynamics dyn(m, RotorTerms::kExcluded);

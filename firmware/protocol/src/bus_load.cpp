@@ -214,9 +214,11 @@ Schedule system_bus_schedule(const SystemBusPlan& p) {
     PeriodicFrame own;  // TPDO1 + the second frame of the own slot
     own.len = 8;
     own.period = p.slot_period;
-    own.phase = p.slot_period == 0 ? 0
-                                   : static_cast<uint8_t>(controller_node_id(static_cast<uint8_t>(k + 1)) %
-                                                          p.slot_period);
+    // Both arms uint8_t: with the int literal 0 as one arm, GCC 12 under -fsanitize=undefined
+    // (which instruments the %) no longer sees that the int result fits and -Wconversion fires.
+    own.phase = p.slot_period == 0
+                    ? uint8_t{0}
+                    : static_cast<uint8_t>(controller_node_id(static_cast<uint8_t>(k + 1)) % p.slot_period);
     own.count = 2;
     s.add(own);
   }

@@ -304,6 +304,15 @@ const od::Table& table() {
   return kTable;
 }
 
+namespace {
+// The knot window (0x2109 knots of 0x60C2 sub 1 cycles) must be shorter than the SYNC counter's
+// period 0x1019: a knot's tag is told "ahead" from "passed" by its forward distance on the
+// counter, which is unique only below one period.
+bool window_fits(int64_t interpolation_period, int64_t overflow) {
+  return static_cast<int64_t>(kStreamWindowKnots) * interpolation_period < overflow;
+}
+}  // namespace
+
 uint32_t value_rule(const od::Table&, const int64_t* values, std::size_t entry, int64_t v) {
   if (entry >= kEntries.size()) return sdo::abort_code::kObjectDoesNotExist;
   const od::Entry& e = kEntries[entry];
@@ -321,7 +330,7 @@ uint32_t value_rule(const od::Table&, const int64_t* values, std::size_t entry, 
       const int64_t slot = current(values, index::kTpdoCommBase, 2);
       const int64_t ip = current(values, index::kInterpolationTimePeriod, 1);
       const int64_t start = current(values, index::kTpdoCommBase, 6);
-      if (slot <= 0 || ip <= 0 || v % slot != 0 || v % ip != 0 || start > v) {
+      if (slot <= 0 || ip <= 0 || v % slot != 0 || v % ip != 0 || start > v || !window_fits(ip, v)) {
         return sdo::abort_code::kParameterIncompatible;
       }
       return 0u;
@@ -334,7 +343,7 @@ uint32_t value_rule(const od::Table&, const int64_t* values, std::size_t entry, 
       return 0u;
     case index::kInterpolationTimePeriod:
       if (e.subindex == 1) {
-        return overflow % v == 0 ? 0u : sdo::abort_code::kParameterIncompatible;
+        return overflow % v == 0 && window_fits(v, overflow) ? 0u : sdo::abort_code::kParameterIncompatible;
       }
       return 0u;
     case index::kSoftwarePositionLimit:

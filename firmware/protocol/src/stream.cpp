@@ -11,6 +11,11 @@ void bump(uint32_t& c) {
   if (c != UINT32_MAX) ++c;
 }
 
+uint8_t sat_add8(uint8_t a, uint8_t b) {
+  const uint32_t s = static_cast<uint32_t>(a) + b;
+  return static_cast<uint8_t>(s > 255u ? 255u : s);
+}
+
 uint8_t window_cycles(const StreamConfig& cfg) {
   const uint32_t w = static_cast<uint32_t>(cfg.window_knots) * cfg.period_cycles;
   return static_cast<uint8_t>(w > 255u ? 255u : w);
@@ -79,6 +84,7 @@ KnotReceive stream_receive(const StreamConfig& cfg, StreamState& st, const Frame
     st.half_a = v;
     st.counter_a = alive(f);
     st.have_a = true;
+    st.age_a = 0;
     if (st.have_b && st.counter_b != st.counter_a) {
       bump(st.counters.incomplete);
       st.have_b = false;
@@ -94,6 +100,7 @@ KnotReceive stream_receive(const StreamConfig& cfg, StreamState& st, const Frame
     st.half_b = v;
     st.counter_b = alive(f);
     st.have_b = true;
+    st.age_b = 0;
     if (st.have_a && st.counter_a != st.counter_b) {
       bump(st.counters.incomplete);
       st.have_a = false;
@@ -106,9 +113,21 @@ StreamView stream_at_sync(const StreamConfig& cfg, StreamState& st, uint8_t now)
   const uint8_t delta = st.have_last_sync ? sync_forward(st.last_sync, now, cfg.overflow) : 0u;
   st.have_last_sync = true;
   st.last_sync = now;
-  if (st.has_current) {
-    const uint32_t age = static_cast<uint32_t>(st.current_age) + delta;
-    st.current_age = static_cast<uint8_t>(age > 255u ? 255u : age);
+  if (st.has_current) st.current_age = sat_add8(st.current_age, delta);
+  // A half waiting longer than one knot period lost its partner (stream.hpp).
+  if (st.have_a) {
+    st.age_a = sat_add8(st.age_a, delta);
+    if (st.age_a >= cfg.period_cycles) {
+      st.have_a = false;
+      bump(st.counters.incomplete);
+    }
+  }
+  if (st.have_b) {
+    st.age_b = sat_add8(st.age_b, delta);
+    if (st.age_b >= cfg.period_cycles) {
+      st.have_b = false;
+      bump(st.counters.incomplete);
+    }
   }
   // Knots whose tag has come (d == 0) or passed (d beyond the window: wrapped behind now) are in
   // force; the newest of them becomes the current knot, older ones are done.

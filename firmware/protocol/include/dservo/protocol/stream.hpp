@@ -16,7 +16,10 @@
 // the tag lies ahead of the SYNC at which the pair completed by 1..W*P cycles (W = 0x2109,
 // P = 0x60C2); a knot with a tag already buffered replaces nothing (first one wins, the
 // repeat is counted). A half whose partner never comes (the other frame lost) is counted as
-// an incomplete knot when a frame with another counter replaces it.
+// an incomplete knot when a frame with another counter replaces it, or when P SYNCs have
+// passed since it arrived: the supervisor sends both halves of a knot within one knot period,
+// so an older half can only pair with a frame that happens to carry the same 4-bit counter
+// (a replay, or the partner of a knot 15·n frames later), never with its own partner.
 //
 // Lost knots leave a hole between buffered knots: the segment simply spans the hole (the
 // interpolator bridges it, gap 0). The joint reacts when gap exceeds the gap limit 0x2103
@@ -64,6 +67,7 @@ struct StreamState {
   E2ECheckerState b{};
   bool have_a = false, have_b = false;
   uint8_t counter_a = 0, counter_b = 0;
+  uint8_t age_a = 0, age_b = 0;  // SYNCs since each pending half arrived (saturating)
   KnotPosition half_a{};
   KnotVelocity half_b{};
   std::array<Knot, kStreamRing> ring{};  // knots ahead, ring[0..count) nearest first
