@@ -26,10 +26,19 @@ std::vector<uint32_t> ids(const dp::Frame* f, std::size_t n) {
   return v;
 }
 
-TEST(Lockstep, AControllersCycleEndsWithItsDrivesRpdo1AcceptedOrNot) {
+TEST(Lockstep, AControllersCycleEndsOnlyWithItsDrivesAcceptedRpdo1) {
   // CiA 301 predefined connection set: RPDO1 of node 2 is 0x202.
   EXPECT_TRUE(bl::ends_controller_cycle(frame(0x202, 6), 2, bl::CommandVerdict::kAccepted));
-  EXPECT_TRUE(bl::ends_controller_cycle(frame(0x202, 6), 2, bl::CommandVerdict::kRejected));
+  EXPECT_FALSE(bl::ends_controller_cycle(frame(0x202, 6), 2, bl::CommandVerdict::kRejected));
+  // The verdict is the cycle binding's: only kOk of e2e_check_bound is accepted.
+  namespace dp = dservo::protocol;
+  for (dp::E2EStatus st :
+       {dp::E2EStatus::kRepeated, dp::E2EStatus::kLate, dp::E2EStatus::kWrongSequence,
+        dp::E2EStatus::kWrongCrc, dp::E2EStatus::kWrongLength, dp::E2EStatus::kNoNewData,
+        dp::E2EStatus::kInitial, dp::E2EStatus::kOkSomeLost}) {
+    EXPECT_EQ(bl::command_verdict(st), bl::CommandVerdict::kRejected) << static_cast<int>(st);
+  }
+  EXPECT_EQ(bl::command_verdict(dp::E2EStatus::kOk), bl::CommandVerdict::kAccepted);
   EXPECT_FALSE(bl::ends_controller_cycle(frame(0x203, 6), 2, bl::CommandVerdict::kAccepted));
   EXPECT_FALSE(bl::ends_controller_cycle(frame(0x182, 8), 2, bl::CommandVerdict::kAccepted));
   EXPECT_FALSE(bl::ends_controller_cycle(frame(0x742), 2, bl::CommandVerdict::kAccepted));

@@ -77,4 +77,19 @@ TEST(SyncClock, TheCycleNumberWrapsModulo2To32) {
   EXPECT_EQ(c.cycle(), 0u) << "back to 0 after 2^32 periods";
 }
 
+TEST(SyncClock, ExposesTheCounterOfTheCurrentCyclesSync) {
+  bl::SyncClock c(240);
+  EXPECT_EQ(c.counter(), 0u) << "no SYNC yet";
+  c.on_sync({true, 239});
+  EXPECT_EQ(c.counter(), 239u);
+  c.on_sync({true, 240});
+  c.on_sync({true, 1});
+  EXPECT_EQ(c.counter(), 1u);
+  EXPECT_EQ(c.cycle(), 2u);
+  c.on_sync({true, 1});  // duplicate
+  EXPECT_EQ(c.counter(), 1u);
+  c.on_sync({false, 0});
+  EXPECT_EQ(c.counter(), 0u) << "a SYNC without counter binds nothing";
+}
+
 }  // namespace

@@ -24,3 +24,17 @@ target_compile_definitions(dservo_drive_integration_tests PRIVATE
   DSERVO_SIM_MODELS_DIR="${DSERVO_SIM_MODELS_DIR}")
 target_include_directories(dservo_drive_integration_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 add_dependencies(dservo_drive_integration_tests dservo-canbus dservo-sim standin_controller)
+
+# No command lag with duplicated and delayed cyclic frames: broker, simulator and dservo-fw.
+dservo_add_test(dservo_lag_tests integration
+  SOURCES command_lag_test.cpp
+  LIBS dservo_hal nlohmann_json::nlohmann_json
+  TIMEOUT 240)
+target_compile_definitions(dservo_lag_tests PRIVATE
+  DSERVO_CANBUS_EXE="$<TARGET_FILE:dservo-canbus>"
+  DSERVO_SIM_EXE="$<TARGET_FILE:dservo-sim>"
+  DSERVO_FW_EXE="$<TARGET_FILE:dservo-fw>"
+  DSERVO_FW_EXAMPLES="${PROJECT_SOURCE_DIR}/firmware/app/examples"
+  DSERVO_SIM_MODELS_DIR="${DSERVO_SIM_MODELS_DIR}")
+target_include_directories(dservo_lag_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+add_dependencies(dservo_lag_tests dservo-canbus dservo-sim dservo-fw)

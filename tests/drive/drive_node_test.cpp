@@ -37,7 +37,7 @@ struct Master {
   explicit Master(DriveNode& d) : drive(d) {}
   DriveNode& drive;
   std::uint32_t cycle = 0;
-  dp::E2ESender cmd_tx;
+  std::uint8_t sync = 0;  // the SYNC counter of the last cycle begun (0: none yet)
   dp::E2ECheckerState fb_rx, st_rx;
   std::uint16_t cw = 0;
   c4::State seen = c4::State::kNotReadyToSwitchOn;
@@ -53,8 +53,8 @@ struct Master {
       const dp::Frame& f = drive.outputs()[i];
       from_drive.push_back(f);
       dp::Feedback fb;
-      if (dp::receive_feedback(kNode, dp::feedback_checker_config(kNode), fb_rx, f, fb).status ==
-          dp::CodecStatus::kOk) {
+      if (dp::receive_feedback_bound(kNode, dp::feedback_checker_config(kNode), fb_rx, f, sync, fb)
+              .status == dp::CodecStatus::kOk) {
         last_fb = fb;
         seen = fb.state;
       }
@@ -101,21 +101,37 @@ struct Master {
     nmt::encode_heartbeat(kCtrl, nmt::NodeState::kOperational, f);
     send(f);
   }
+  std::uint8_t next_sync() const { return dp::sync::next_counter(sync, dp::sync::kMaxOverflow); }
+  // A command for the next cycle (bound to its SYNC counter), or for the given one.
   dp::Frame command(std::int16_t raw, dp::SetpointKind kind = dp::SetpointKind::kVoltage) {
+    return command_for(next_sync(), raw, kind);
+  }
+  dp::Frame command_for(std::uint8_t sync_counter, std::int16_t raw,
+                        dp::SetpointKind kind = dp::SetpointKind::kVoltage) {
     dp::Frame f;
-    EXPECT_EQ(dp::encode_command(kNode, {cw, kind, raw}, cmd_tx, f), dp::CodecStatus::kOk);
+    EXPECT_EQ(dp::encode_command_bound(kNode, {cw, kind, raw}, sync_counter, f),
+              dp::CodecStatus::kOk);
     return f;
   }
-  // One full cycle: SYNC (feedback), one command (or the frame given), end of cycle.
-  double cycle_with(const dp::Frame* cmd) {
-    drive.on_sync(cycle, sensors);
+  // SYNC of the next cycle: the drive's burst.
+  void begin() {
+    sync = next_sync();
+    drive.on_sync(cycle, sync, sensors);
     take_outputs();
-    if (alive) heartbeat();
-    if (cmd != nullptr) send(*cmd);
+  }
+  // The end of the cycle: v_c.
+  double end() {
     const double v = drive.end_cycle(cycle);
     take_outputs();
     ++cycle;
     return v;
+  }
+  // One full cycle: SYNC (feedback), one command (or the frame given), end of cycle.
+  double cycle_with(const dp::Frame* cmd) {
+    begin();
+    if (alive) heartbeat();
+    if (cmd != nullptr) send(*cmd);
+    return end();
   }
   double step(std::int16_t raw, bool advance_cw = true) {
     if (advance_cw) cw = c4::controlword_toward_operation_enabled(seen, cw);
@@ -225,8 +241,8 @@ TEST_F(Fixture, EnableSequenceByControlwordAndVoltageOnlyWhenEnabled) {
     volts.push_back(m.step(1500));
     states.push_back(drive.state());
   }
-  // Cycle 1 after Start: the first RPDO1 synchronises E2E (kInitial) and is not used; then
-  // Shutdown, Switch on, Enable operation as the feedback shows each state.
+  // After Start: Shutdown, Switch on, Enable operation as the feedback shows each state (the
+  // first RPDO1 after Start is used: the SYNC orders it, there is no synchronising frame).
   EXPECT_EQ(drive.state(), c4::State::kOperationEnabled);
   for (std::size_t i = 0; i < states.size(); ++i) {
     if (states[i] != c4::State::kOperationEnabled) {
@@ -241,7 +257,7 @@ TEST_F(Fixture, EnableSequenceByControlwordAndVoltageOnlyWhenEnabled) {
   EXPECT_EQ(drive.state(), c4::State::kSwitchedOn);
 }
 
-TEST(DriveNodeE2E, CorruptedAndRepeatedCommandsAreCountedAndNotActedOn) {
+TEST(DriveNodeE2E, CorruptedRepeatedAndLateCommandsAreCountedAndNotActedOn) {
   DriveNode drive(config(/*hold_stale=*/0));
   Master m{drive};
   drive.boot();
@@ -251,22 +267,108 @@ TEST(DriveNodeE2E, CorruptedAndRepeatedCommandsAreCountedAndNotActedOn) {
 
   dp::Frame bad = m.command(5000);
   bad.data[4] ^= 0x10;  // one bit flipped on the bus
-  EXPECT_EQ(m.cycle_with(&bad), 0.0) << "the corrupted 5 V is never applied";
+  m.begin();
+  EXPECT_FALSE(drive.on_frame(bad, m.cycle)) << "a corrupted frame does not end the cycle";
+  m.take_outputs();
+  EXPECT_EQ(m.end(), 0.0) << "the corrupted 5 V is never applied";
   EXPECT_EQ(drive.counters().rejected.e2e_wrong_crc, 1u);
   EXPECT_EQ(m.count_emcy(dp::emcy::code::kProtocol), 1u);
 
+  // The cycle's frame, then a duplicate of it in the same cycle: repeated, not used again.
   const dp::Frame good = m.command(2000);
-  EXPECT_NEAR(m.cycle_with(&good), 2.0, 1e-6) << "a frame lost in between is tolerated";
-  EXPECT_EQ(m.cycle_with(&good), 0.0) << "the replay is not used";
+  m.begin();
+  EXPECT_TRUE(drive.on_frame(good, m.cycle)) << "the cycle's own frame ends it";
+  EXPECT_FALSE(drive.on_frame(good, m.cycle)) << "a duplicate does not end it again";
+  m.take_outputs();
+  EXPECT_NEAR(m.end(), 2.0, 1e-6) << "a cycle lost before is tolerated";
   EXPECT_EQ(drive.counters().rejected.e2e_repeated, 1u);
   EXPECT_EQ(m.count_emcy(dp::emcy::code::kProtocol), 2u);
+
+  // The same frame one cycle later, and one of 6 cycles ago: late, never applied.
+  const auto back = [](std::uint8_t s, unsigned n) {  // the SYNC counter n cycles before s
+    return static_cast<std::uint8_t>((s + 240u - 1u - n) % 240u + 1u);
+  };
+  const dp::Frame old6 = m.command_for(back(m.sync, 5), 3000);
+  m.begin();
+  EXPECT_FALSE(drive.on_frame(good, m.cycle)) << "the last cycle's frame does not end this one";
+  EXPECT_FALSE(drive.on_frame(old6, m.cycle));
+  m.take_outputs();
+  EXPECT_EQ(m.end(), 0.0) << "no command of this cycle: hold_stale 0 gives 0 V";
+  EXPECT_EQ(drive.counters().rejected.e2e_late, 2u);
   const dp::Frame& last = m.from_drive.back();
   std::uint8_t node = 0;
   dp::emcy::Emergency e;
   ASSERT_TRUE(dp::emcy::decode_emcy(last, node, e));
-  EXPECT_EQ(e.manufacturer[0], static_cast<std::uint8_t>(dp::E2EStatus::kRepeated));
-  EXPECT_EQ(drive.counters().rejected.total(), 2u);
+  EXPECT_EQ(e.manufacturer[0], static_cast<std::uint8_t>(dp::E2EStatus::kLate));
+  EXPECT_EQ(m.count_emcy(dp::emcy::code::kProtocol), 3u) << "one EMCY per cycle at most";
+
+  // A frame ahead of the cycle (no correct controller can send one): wrong sequence.
+  const dp::Frame ahead =
+      m.command_for(dp::sync::next_counter(m.next_sync(), dp::sync::kMaxOverflow), 4000);
+  m.begin();
+  EXPECT_FALSE(drive.on_frame(ahead, m.cycle));
+  m.take_outputs();
+  EXPECT_EQ(m.end(), 0.0);
+  EXPECT_EQ(drive.counters().rejected.e2e_wrong_sequence, 1u);
+  EXPECT_EQ(drive.counters().rejected.total(), 5u);
   EXPECT_EQ(drive.state(), c4::State::kOperationEnabled) << "rejects alone do not fault";
+}
+
+TEST(DriveNodeE2E, TheFeedbackOfCycleKCarriesTheCounterOfSyncKAcrossTheWrap) {
+  DriveNode drive(config());
+  Master m{drive};
+  drive.boot();
+  m.take_outputs();
+  m.bring_up();
+  // 250 cycles: the SYNC counter wraps 240 -> 1 once; a_k = s_k mod 15 runs on by +1.
+  int previous = -1;
+  for (int k = 0; k < 250; ++k) {
+    m.begin();
+    const dp::Frame* tpdo1 = nullptr;
+    for (std::size_t i = 0; i < m.from_drive.size(); ++i) {
+      if (m.from_drive[i].id == dp::cob_id(dp::FunctionCode::kTpdo1, kNode)) {
+        tpdo1 = &m.from_drive[i];
+      }
+    }
+    ASSERT_NE(tpdo1, nullptr);
+    const int counter = tpdo1->data[1] & 0x0F;
+    EXPECT_EQ(counter, m.sync % 15) << "cycle " << k;
+    if (previous >= 0) {
+      EXPECT_EQ(counter, (previous + 1) % 15) << "cycle " << k;
+    }
+    previous = counter;
+    m.from_drive.clear();
+    const dp::Frame f = m.command_for(m.sync, 1000);
+    EXPECT_TRUE(drive.on_frame(f, m.cycle));
+    m.take_outputs();
+    EXPECT_NEAR(m.end(), 1.0, 1e-6) << "cycle " << k;
+  }
+  EXPECT_EQ(drive.counters().rejected.total(), 0u);
+}
+
+TEST_F(Fixture, AnRpdo1OutsideOperationalEndsItsCycleOnlyWhenBound) {
+  // Pre-operational: no PDO is processed, but the controller's answer to the cycle still ends
+  // it (the bus must not wait for a command the drive cannot use yet); a late one does not.
+  m.begin();
+  const dp::Frame f = m.command_for(m.sync, 1000);
+  EXPECT_TRUE(drive.on_frame(f, m.cycle));
+  m.end();
+  m.begin();
+  EXPECT_FALSE(drive.on_frame(f, m.cycle)) << "late";
+  EXPECT_EQ(m.end(), 0.0);
+  EXPECT_EQ(drive.counters().rejected.not_operational, 2u);
+  EXPECT_EQ(drive.counters().commands_accepted, 0u);
+}
+
+TEST_F(Fixture, SyncCounterOverflowMustBeAMultipleOf15) {
+  EXPECT_EQ(m.read(0x1019, 0).data, 240u);
+  for (std::uint32_t v : {0u, 1u, 2u, 14u, 16u, 100u, 239u}) {
+    EXPECT_EQ(m.write(0x1019, 0, 1, v).data, dp::sdo::abort_code::kValueRange) << v;
+  }
+  for (std::uint32_t v : {15u, 30u, 120u, 240u}) {
+    EXPECT_EQ(m.write(0x1019, 0, 1, v).kind, dp::sdo::Kind::kDownloadResponse) << v;
+    EXPECT_EQ(m.read(0x1019, 0).data, v);
+  }
 }
 
 TEST(DriveNodeE2E, StaleCycleHoldsTheLastSetpointForTheConfiguredCyclesThenZero) {
@@ -276,7 +378,7 @@ TEST(DriveNodeE2E, StaleCycleHoldsTheLastSetpointForTheConfiguredCyclesThenZero)
   m.take_outputs();
   m.bring_up();
   EXPECT_NEAR(m.step(1000), 1.0, 1e-6);
-  const std::uint32_t stale0 = drive.counters().stale_cycles;  // the kInitial cycle is one
+  const std::uint32_t stale0 = drive.counters().stale_cycles;
   EXPECT_NEAR(m.cycle_with(nullptr), 1.0, 1e-6) << "one stale cycle: held";
   EXPECT_EQ(m.cycle_with(nullptr), 0.0) << "two: 0 V";
   EXPECT_EQ(drive.counters().stale_cycles, stale0 + 2u);
@@ -385,7 +487,7 @@ TEST_F(Fixture, CyclePathDoesNotAllocate) {
   dservo::alloc_count::Window allocations;  // the counting operator new of dservo_alloc_count
   allocations.start();
   for (std::uint32_t k = 100; k < 200; ++k) {
-    drive.on_sync(k, m.sensors);
+    drive.on_sync(k, static_cast<std::uint8_t>(k % 240u + 1u), m.sensors);
     drive.clear_outputs();
     drive.on_frame(hb, k);
     drive.on_frame(f, k);

@@ -2,9 +2,10 @@
 // protocol's master-side helpers only. It follows the controller side of the lockstep
 // contract (host_sim/README.md): boot-up, heartbeat every 100 ms of wall clock until the first
 // SYNC and every 100 cycles after; per SYNC one RPDO1, sent after the drive's TPDO1 once the
-// drive is Operational. Start-up: SDO 0x6060 = -1, 0x2012, 0x2011, 0x1016, 0x1017, NMT Start,
-// CiA 402 enable by `controlword_toward_operation_enabled`; then a PID voltage law on the
-// joint angle. Ends when the drive announces NMT Stopped (the end of the simulator's run).
+// drive is Operational, both bound to the SYNC counter (protocol/e2e.hpp). Start-up: SDO 0x6060 =
+// -1, 0x2012, 0x2011, 0x1016, 0x1017, NMT Start, CiA 402 enable by
+// `controlword_toward_operation_enabled`; then a PID voltage law on the joint angle. Ends when the
+// drive announces NMT Stopped (the end of the simulator's run).
 //
 //   standin_controller --bus SPEC --joint J --target-rad Q [--kp V/rad] [--ki V/(rad s)]
 //                      [--kr GEAR] [--cpr COUNTS] [--lsb-uV N] [--limit-V V] [--consumer-ms MS]
@@ -121,7 +122,6 @@ int main(int argc, char** argv) {
   bool expect_feedback = false;  // the drive is Operational: step on its TPDO1
   bool synced = false;
   std::uint32_t cycles = 0, running = 0, rejected = 0;
-  dp::E2ESender cmd_tx;
   dp::E2ECheckerState fb_rx, st_rx;
   dp::Feedback fb;
   bool have_fb = false;
@@ -166,11 +166,12 @@ int main(int argc, char** argv) {
       if (v == u) integral += e * period_s;  // anti-windup: integrate only unsaturated
     }
     dp::Frame cmd;
-    dp::encode_command(
-        drive,
-        {cw, dp::SetpointKind::kVoltage, dp::voltage_to_raw(static_cast<float>(v), a.lsb_uV).raw},
-        cmd_tx, cmd);
-    send(cmd);
+    if (dp::encode_command_bound(drive,
+                                 {cw, dp::SetpointKind::kVoltage,
+                                  dp::voltage_to_raw(static_cast<float>(v), a.lsb_uV).raw},
+                                 sync_clock.counter(), cmd) == dp::CodecStatus::kOk) {
+      send(cmd);
+    }
     if (phase != Phase::kConfigure) expect_feedback = true;
   };
 
@@ -210,11 +211,11 @@ int main(int argc, char** argv) {
       continue;
     }
     if (buslink::is_cycle_feedback(in, drive)) {
-      const dp::ReceiveResult rr =
-          dp::receive_feedback(drive, dp::feedback_checker_config(drive), fb_rx, in, fb);
+      const dp::ReceiveResult rr = dp::receive_feedback_bound(
+          drive, dp::feedback_checker_config(drive), fb_rx, in, sync_clock.counter(), fb);
       if (rr.status == dp::CodecStatus::kOk) {
         have_fb = true;
-      } else if (rr.e2e != dp::E2EStatus::kInitial) {
+      } else {
         ++rejected;
       }
       if (expect_feedback) act();

@@ -9,9 +9,10 @@
 //
 // Cycle: advance the motor on the voltage in force, then the heartbeat (when due), SYNC(counter),
 // TPDO2 (if changed) and TPDO1 last, in the order of rule 1 of the bus contract
-// (firmware/buslink/include/dservo/buslink/lockstep.hpp). Lockstep: the next cycle starts when
-// this joint's cycle has ended (rule 3: its RPDO1 arrived) or after --wait-ms; realtime: on its
-// own 1 ms timer. SYNC starts only after the controller's boot-up
+// (firmware/buslink/include/dservo/buslink/lockstep.hpp); TPDO1 and the RPDO1 it waits for are
+// bound to the SYNC counter (protocol/e2e.hpp). Lockstep: the next cycle starts when this
+// joint's cycle has ended (rule 3: an RPDO1 of the cycle passed the binding) or after
+// --wait-ms; realtime: on its own 1 ms timer. SYNC starts only after the controller's boot-up
 // or heartbeat has been seen, so that both ends count cycles from the same SYNC. At the end
 // (N cycles, SIGINT/SIGTERM) one line: "RESULT key=value ...".
 #include <cmath>
@@ -46,7 +47,7 @@ struct Drive {
   dp::nmt::NodeMachine nmt{};
   dp::od::Store od{};
   dp::cia402::DriveState fsa{};
-  dp::E2ESender fb_tx{}, st_tx{};
+  dp::E2ESender st_tx{};
   dp::E2ECheckerState cmd_st{};
   uint16_t controlword = 0;
   int16_t setpoint = 0;
@@ -58,7 +59,7 @@ struct Drive {
   uint64_t cycles = 0, tpdo1_sent = 0, rpdo1_frames = 0, rpdo1_ok = 0, missing_commands = 0,
            sdo_served = 0, emcy_sent = 0, nmt_seen = 0;
   bool controller_seen = false;
-  bool got_command = false;  // an RPDO1 of this node arrived in the current cycle
+  bool got_command = false;  // an RPDO1 of the current cycle passed the binding
 
   int64_t get(uint16_t i, uint8_t s = 0) const {
     int64_t v = 0;
@@ -105,7 +106,6 @@ struct Drive {
       if (nmt.state == dp::nmt::NodeState::kOperational &&
           before != dp::nmt::NodeState::kOperational) {
         status_due = true;
-        cmd_st = {};
         stale = 0;
       }
       return false;
@@ -123,14 +123,13 @@ struct Drive {
       return false;
     }
     if (f.id == dp::cob_id(dp::FunctionCode::kRpdo1, node)) {
-      got_command = true;
       ++rpdo1_frames;
-      bool accepted = false;
       dp::Command c;
-      if (dp::nmt::pdo_allowed(nmt.state) &&
-          dp::receive_command(node, dp::command_checker_config(node), cmd_st, f, c).status ==
-              dp::CodecStatus::kOk) {
-        accepted = true;
+      const dp::ReceiveResult rr = dp::receive_command_bound(node, dp::command_checker_config(node),
+                                                             cmd_st, f, sync_counter, c);
+      const bool bound = rr.e2e == dp::E2EStatus::kOk;  // the answer to this cycle
+      got_command = got_command || bound;
+      if (dp::nmt::pdo_allowed(nmt.state) && rr.status == dp::CodecStatus::kOk) {
         ++rpdo1_ok;
         controlword = c.controlword;
         setpoint = dp::setpoint_matches_mode(c.kind, static_cast<int8_t>(get(0x6060)))
@@ -138,10 +137,8 @@ struct Drive {
                        : 0;
         stale = 0;
       }
-      return dservo::buslink::ends_controller_cycle(
-          f, node,
-          accepted ? dservo::buslink::CommandVerdict::kAccepted
-                   : dservo::buslink::CommandVerdict::kRejected);
+      return dservo::buslink::ends_controller_cycle(f, node,
+                                                    dservo::buslink::command_verdict(rr.e2e));
     }
     return false;
   }
@@ -149,6 +146,9 @@ struct Drive {
   // One cycle: the plant on the voltage in force, then the cycle's frames.
   void cycle() {
     ++cycles;
+    // The new cycle's SYNC counter first: its TPDO1 and the RPDO1 answering it are bound to it.
+    sync_counter = dp::sync::next_counter(sync_counter, dp::sync::kMaxOverflow);
+    dp::e2e_open_cycle(cmd_st, sync_counter);
     const bool op = nmt.state == dp::nmt::NodeState::kOperational;
     if (op && dp::cia402::power_stage_enabled(fsa.state) && !got_command) {
       if (++stale >= rpdo_timeout_cycles && !fault) {
@@ -192,10 +192,9 @@ struct Drive {
       fb.state = st.state;
       fb.position_counts = dp::position_to_raw(theta * counts_per_rad).raw;
       fb.velocity_raw = dp::velocity_to_raw(static_cast<float>(omega * counts_per_rad)).raw;
-      dp::encode_feedback(node, fb, fb_tx, f);
+      dp::encode_feedback_bound(node, fb, sync_counter, f);
       burst[n++] = f;
     }
-    sync_counter = dp::sync::next_counter(sync_counter, dp::sync::kMaxOverflow);
     dp::Frame sync;
     dp::sync::encode_sync({true, sync_counter}, sync);
     const dservo::buslink::DriveBurst b{burst, n};
@@ -294,13 +293,13 @@ int main(int argc, char** argv) {
     }
   }
   std::printf(
-      "RESULT cycles=%llu tpdo1_sent=%llu rpdo1_frames=%llu rpdo1_ok=%llu rpdo1_lost=%u "
-      "rpdo1_wrong_crc=%u rpdo1_wrong_sequence=%u missing_commands=%llu sdo_served=%llu "
-      "emcy_sent=%llu overruns=%llu q_final_rad=%.9f peak_V=%.6f state=%u\n",
+      "RESULT cycles=%llu tpdo1_sent=%llu rpdo1_frames=%llu rpdo1_ok=%llu rpdo1_late=%u "
+      "rpdo1_repeated=%u rpdo1_wrong_crc=%u rpdo1_wrong_sequence=%u missing_commands=%llu "
+      "sdo_served=%llu emcy_sent=%llu overruns=%llu q_final_rad=%.9f peak_V=%.6f state=%u\n",
       static_cast<unsigned long long>(d.cycles), static_cast<unsigned long long>(d.tpdo1_sent),
       static_cast<unsigned long long>(d.rpdo1_frames), static_cast<unsigned long long>(d.rpdo1_ok),
-      d.cmd_st.counters.lost_frames, d.cmd_st.counters.wrong_crc, d.cmd_st.counters.wrong_sequence,
-      static_cast<unsigned long long>(d.missing_commands),
+      d.cmd_st.counters.late, d.cmd_st.counters.repeated, d.cmd_st.counters.wrong_crc,
+      d.cmd_st.counters.wrong_sequence, static_cast<unsigned long long>(d.missing_commands),
       static_cast<unsigned long long>(d.sdo_served), static_cast<unsigned long long>(d.emcy_sent),
       static_cast<unsigned long long>(timer.overruns()), d.theta / k_r, d.peak_v,
       static_cast<unsigned>(d.fsa.state));

@@ -49,6 +49,7 @@ struct Rig {
   void step(std::vector<dp::Frame> frames, StepInputs extra = {}) {
     if (tamper) tamper(frames);
     extra.cycle = cycle;
+    extra.sync_counter = drive.sync_counter;  // the cycle drive.produce() made
     extra.frames = frames.data();
     extra.frame_count = frames.size();
     joint.step(extra, out);
@@ -382,7 +383,8 @@ TEST(JointBadFrames, AreCountedAndNeverActedOn) {
       dp::Frame l = f;  // wrong length
       l.len = 7;
       bad.push_back(l);
-      if (previous.len) bad.push_back(previous);  // a replay of the last frame
+      if (previous.len) bad.push_back(previous);  // a replay of the last cycle's frame: late
+      bad.push_back(f);  // a duplicate of this cycle's own: one of the two is repeated
       previous = f;
     }
     if (k % 7 == 3) {
@@ -399,6 +401,7 @@ TEST(JointBadFrames, AreCountedAndNeverActedOn) {
   EXPECT_GT(cb.feedback.wrong_crc, 0u);
   EXPECT_GT(cb.feedback.wrong_length, 0u);
   EXPECT_GT(cb.feedback.repeated, 0u);
+  EXPECT_GT(cb.feedback.late, 0u);
   EXPECT_EQ(a.joint.counters().frames_rejected, 0u);
   EXPECT_EQ(b.joint.phase(), Phase::kRunning);
 }
@@ -521,6 +524,7 @@ TEST(JointAllocation, StepNeverAllocates) {
     if (k == 1100) in.push_back(nmt_frame(0x81, 0x41));
     StepInputs si;
     si.cycle = r.cycle++;
+    si.sync_counter = r.drive.sync_counter;
     si.frames = in.data();
     si.frame_count = in.size();
     const long before = dservo::alloc_count::total();

@@ -110,6 +110,7 @@ TEST(LockstepRunner, StepsAJointFrameByFrameWithoutAProcessAsTheJointAloneWould)
     joint::StepInputs in;
     in.cycle = k;
     std::vector<dp::Frame> ref_frames = ref_drive.produce();
+    in.sync_counter = ref_drive.sync_counter;  // the cycle produce() just made
     if (k == 0) ref_frames.insert(ref_frames.begin(), ref_boot);
     in.frames = ref_frames.data();
     in.frame_count = ref_frames.size();
@@ -134,6 +135,62 @@ TEST(LockstepRunner, StepsAJointFrameByFrameWithoutAProcessAsTheJointAloneWould)
   EXPECT_EQ(runner.counters().sync_seen, 1300u);
   EXPECT_EQ(port.send_failures(), 0u);
   EXPECT_EQ(port.rejected().rejected, 0u);
+}
+
+TEST(LockstepRunner, AfterAStallItDrainsToTheNewestSyncAndAnswersOnlyThatCycle) {
+  // Three SYNCs wait when the loop comes to read (it was stopped): it answers only the newest,
+  // with that cycle's counter, and counts the two it skipped.
+  const std::string bus_name = "runner-drain-" + std::to_string(::getpid());
+  hal::OpenResult fw_bus = hal::open_bus("inproc:" + bus_name);
+  hal::OpenResult drive_bus = hal::open_bus("inproc:" + bus_name);
+  ASSERT_TRUE(fw_bus && drive_bus) << fw_bus.error << drive_bus.error;
+  joint::Joint<D> j;
+  ASSERT_TRUE(j.init(config()).ok());
+  app::JointPort<D> port(j, *fw_bus.bus, nullptr);
+  hal::PosixClock clock;
+  app::LockstepRunner<D> runner(port, clock, app::LockstepConfig{});
+  port.start();
+  const auto send_sync = [&](uint8_t counter) {
+    dp::Frame s;
+    dp::sync::encode_sync({true, counter}, s);
+    hal::CanFrame h;
+    ASSERT_TRUE(buslink::to_hal(s, h));
+    ASSERT_EQ(drive_bus.bus->send(h, hal::Timeout::no_wait()), hal::Status::ok);
+  };
+  // What the joint sent in answer: its RPDO1s (drive 1: 0x201), with their alive counters.
+  const auto rpdo1_counters = [&] {
+    std::vector<int> v;
+    hal::CanFrame h;
+    buslink::FrameBridge bridge;
+    dp::Frame f;
+    while (drive_bus.bus->receive(h, hal::Timeout::no_wait()) == hal::Status::ok) {
+      if (bridge.to_protocol(h, f) && f.id == 0x201) v.push_back(f.data[1] & 0x0F);
+    }
+    return v;
+  };
+  rpdo1_counters();  // (the boot-up)
+  app::RunControl ctl;
+  for (uint8_t c : {uint8_t{1}, uint8_t{2}, uint8_t{3}}) send_sync(c);
+  ctl.max_cycles = 1;
+  runner.run(ctl);
+  EXPECT_EQ(runner.cycle(), 2u);
+  EXPECT_EQ(port.stats().cycles, 1u) << "one step for three SYNCs";
+  EXPECT_EQ(runner.counters().skipped_cycles, 2u);
+  EXPECT_EQ(j.counters().deadline_misses, 2u) << "the summary's deadline_misses";
+  EXPECT_EQ(rpdo1_counters(), (std::vector<int>{3})) << "the answer to SYNC 3 only";
+  // The next cycle comes on time: nothing skipped.
+  send_sync(4);
+  ctl.max_cycles = 2;
+  runner.run(ctl);
+  EXPECT_EQ(runner.counters().skipped_cycles, 2u);
+  EXPECT_EQ(rpdo1_counters(), (std::vector<int>{4}));
+  // A SYNC lost on the bus (counter 6 after 4) is a cycle never answered as well.
+  send_sync(6);
+  ctl.max_cycles = 3;
+  runner.run(ctl);
+  EXPECT_EQ(runner.cycle(), 5u);
+  EXPECT_EQ(runner.counters().skipped_cycles, 3u);
+  EXPECT_EQ(rpdo1_counters(), (std::vector<int>{6}));
 }
 
 }  // namespace

@@ -28,8 +28,8 @@ struct ScriptedDrive {
   dp::nmt::NodeMachine nmt{};
   dp::od::Store od{};
   dp::cia402::DriveState fsa{};
-  dp::E2ESender fb_tx{}, st_tx{};
-  dp::E2ECheckerState cmd_st{};
+  dp::E2ESender st_tx{};
+  dp::E2ECheckerState cmd_st{};  // bound to sync_counter (protocol/e2e.hpp)
   uint16_t controlword = 0;
   int16_t setpoint_raw = 0;
   uint16_t last_statusword = 0xFFFF;
@@ -40,6 +40,9 @@ struct ScriptedDrive {
   std::vector<dp::sdo::Message> sdo_writes_seen;
   std::vector<dp::Frame> rpdo_seen;
   uint32_t cycle = 0;
+  // The SYNC counter of the cycle produce() made last (what the joint's step must be given as
+  // StepInputs::sync_counter): its TPDO1 and the RPDO1 answering it are bound to it.
+  uint8_t sync_counter = 0;
 
   ScriptedDrive() { dp::od::reset_to_defaults(od); }
 
@@ -71,7 +74,6 @@ struct ScriptedDrive {
         if (nmt.state == dp::nmt::NodeState::kOperational &&
             before != dp::nmt::NodeState::kOperational) {
           send_status = true;
-          cmd_st = {};
         }
       }
       return;
@@ -91,7 +93,8 @@ struct ScriptedDrive {
       if (!dp::nmt::pdo_allowed(nmt.state)) return;
       dp::Command c;
       const auto cfg = dp::command_checker_config(node);
-      if (dp::receive_command(node, cfg, cmd_st, f, c).status == dp::CodecStatus::kOk) {
+      if (dp::receive_command_bound(node, cfg, cmd_st, f, sync_counter, c).status ==
+          dp::CodecStatus::kOk) {
         controlword = c.controlword;
         setpoint_raw = c.setpoint_raw;
         if (controlwords_seen.empty() || controlwords_seen.back() != c.controlword) {
@@ -105,6 +108,8 @@ struct ScriptedDrive {
   // order of rule 1 of the bus contract (no SYNC here: the joint does not need it): queued
   // answers, heartbeat every 100 cycles, TPDO2 on change, TPDO1 last.
   std::vector<dp::Frame> produce() {
+    sync_counter = dp::sync::next_counter(sync_counter, dp::sync::kMaxOverflow);
+    dp::e2e_open_cycle(cmd_st, sync_counter);
     std::vector<dp::Frame> out;
     out.swap(pending);
     const bool op = nmt.state == dp::nmt::NodeState::kOperational;
@@ -148,7 +153,7 @@ struct ScriptedDrive {
       fb.position_counts = dp::position_to_raw(theta_rad * counts_per_rad).raw;
       fb.velocity_raw = dp::velocity_to_raw(static_cast<float>(omega_rad_s * counts_per_rad)).raw;
       dp::Frame f;
-      dp::encode_feedback(node, fb, fb_tx, f);
+      dp::encode_feedback_bound(node, fb, sync_counter, f);
       out.push_back(f);
     }
     std::vector<dp::Frame> ordered(out.size());

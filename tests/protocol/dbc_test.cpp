@@ -46,6 +46,7 @@ std::map<uint32_t, Message> parse_dbc(const std::string& path) {
   Message* cur = nullptr;
   while (std::getline(in, line)) {
     std::smatch m;
+    if (line.rfind("CM_ ", 0) == 0) continue;  // comments (of messages and signals)
     if (std::regex_match(line, m, bo)) {
       Message msg;
       msg.id = static_cast<uint32_t>(std::stoul(m[1]));

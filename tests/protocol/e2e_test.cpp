@@ -7,6 +7,7 @@
 
 #include "dservo/protocol/cyclic.hpp"
 #include "dservo/protocol/e2e.hpp"
+#include "dservo/protocol/nmt.hpp"
 
 namespace dp = dservo::protocol;
 
@@ -245,4 +246,175 @@ TEST(E2E, ProtectRejectsFramesTooShortForTheHeader) {
   f.len = 1;
   EXPECT_FALSE(dp::e2e_protect(tx, f));
   EXPECT_EQ(tx.counter, 0u);
+}
+
+// --- The cycle binding (e2e_check_bound) ---------------------------------------------------------
+
+namespace {
+
+// A TPDO1 of drive 1 bound to the cycle of SYNC counter s.
+dp::Frame bound_feedback(uint8_t s, int32_t pos = 7) {
+  dp::Feedback fb;
+  fb.position_counts = pos;
+  dp::Frame f;
+  EXPECT_EQ(dp::encode_feedback_bound(1, fb, s, f), dp::CodecStatus::kOk);
+  return f;
+}
+
+// The SYNC counter n cycles after s (overflow 240).
+uint8_t after(uint8_t s, int n) {
+  return static_cast<uint8_t>(((s - 1 + n) % 240 + 240) % 240 + 1);
+}
+
+}  // namespace
+
+TEST(E2EBound, TheCounterOfCycleKIsItsSyncCounterModulo15) {
+  for (int s = 1; s <= 240; ++s) {
+    const dp::Frame f = bound_feedback(static_cast<uint8_t>(s));
+    EXPECT_EQ(f.data[1] & 0x0F, s % 15) << s;
+    EXPECT_EQ(f.data[0], dp::e2e_crc(dp::e2e_data_id(0x181), f)) << "CRC over the counter";
+  }
+  dp::Frame f;
+  EXPECT_EQ(dp::encode_feedback_bound(1, dp::Feedback{}, 0, f), dp::CodecStatus::kInvalidField)
+      << "no SYNC counter: nothing to bind to";
+  dp::Frame g = bound_feedback(5);
+  EXPECT_FALSE(dp::e2e_protect_counter(g, 15)) << "15 is never sent";
+  EXPECT_TRUE(dp::sync_overflow_binds(240));
+  EXPECT_TRUE(dp::sync_overflow_binds(15));
+  EXPECT_FALSE(dp::sync_overflow_binds(0));
+  EXPECT_FALSE(dp::sync_overflow_binds(100));
+  EXPECT_FALSE(dp::sync_overflow_binds(255));
+}
+
+TEST(E2EBound, EveryOutcomeOnceInTheCycleOfItsSync) {
+  const dp::E2ECheckerConfig cfg = dp::feedback_checker_config(1);
+  dp::E2ECheckerState st;
+  const uint8_t s = 100;
+  // kOk: the first frame of the cycle, even the very first after start (no kInitial).
+  EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(s), s), dp::E2EStatus::kOk);
+  // kRepeated: a second frame with a_k in the same cycle.
+  EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(s, 8), s), dp::E2EStatus::kRepeated);
+  // kLate: the counters of the 7 cycles before.
+  for (int d = 1; d <= 7; ++d) {
+    EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(after(s, -d)), s), dp::E2EStatus::kLate)
+        << d;
+  }
+  // kWrongSequence: 8..14 behind, i.e. 7..1 ahead of the cycle.
+  for (int d = 8; d <= 14; ++d) {
+    EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(after(s, -d)), s),
+              dp::E2EStatus::kWrongSequence)
+        << d;
+  }
+  // kWrongSequence: a CRC-good counter 15.
+  dp::Frame f15 = bound_feedback(s);
+  f15.data[1] = static_cast<uint8_t>((f15.data[1] & 0xF0u) | 0x0Fu);
+  f15.data[0] = dp::e2e_crc(dp::e2e_data_id(0x181), f15);
+  EXPECT_EQ(dp::e2e_check_bound(cfg, st, f15, s), dp::E2EStatus::kWrongSequence);
+  // kWrongCrc, kWrongLength.
+  dp::Frame bad = bound_feedback(s);
+  bad.data[3] ^= 0x40;
+  EXPECT_EQ(dp::e2e_check_bound(cfg, st, bad, s), dp::E2EStatus::kWrongCrc);
+  dp::Frame shorter = bound_feedback(s);
+  shorter.len = 7;
+  EXPECT_EQ(dp::e2e_check_bound(cfg, st, shorter, s), dp::E2EStatus::kWrongLength);
+  // A frame for another Data ID (TPDO1 of node 2, bound to the same cycle).
+  dp::Frame other;
+  dp::encode_feedback_bound(2, dp::Feedback{}, s, other);
+  EXPECT_EQ(dp::e2e_check_bound(cfg, st, other, s), dp::E2EStatus::kWrongCrc);
+  const dp::E2ECounters& c = st.counters;
+  EXPECT_EQ(c.ok, 1u);
+  EXPECT_EQ(c.repeated, 1u);
+  EXPECT_EQ(c.late, 7u);
+  EXPECT_EQ(c.wrong_sequence, 8u);
+  EXPECT_EQ(c.wrong_crc, 2u);
+  EXPECT_EQ(c.wrong_length, 1u);
+  EXPECT_EQ(c.initial, 0u);
+  // The next cycle opens by itself with its SYNC counter: its frame is kOk, this one's late.
+  const uint8_t s1 = after(s, 1);
+  EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(s), s1), dp::E2EStatus::kLate);
+  EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(s1), s1), dp::E2EStatus::kOk);
+  EXPECT_FALSE(dp::e2e_deliverable(dp::E2EStatus::kLate));
+}
+
+TEST(E2EBound, TheCounterRunsOnAcrossTheWrapOfTheSyncCounter) {
+  // 240 -> 1 gives a_k 0 -> 1: the frame of cycle 240 is one cycle late in cycle 1, not 15.
+  const dp::E2ECheckerConfig cfg = dp::feedback_checker_config(1);
+  dp::E2ECheckerState st;
+  uint8_t s = 230;
+  for (int k = 0; k < 500; ++k) {
+    const uint8_t prev = s;
+    s = dp::sync::next_counter(s, 240);
+    EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(prev), s), dp::E2EStatus::kLate) << +s;
+    EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(s), s), dp::E2EStatus::kOk) << +s;
+    EXPECT_EQ(bound_feedback(s).data[1] & 0x0F, ((bound_feedback(prev).data[1] & 0x0F) + 1) % 15)
+        << +s;
+  }
+  EXPECT_EQ(st.counters.ok, 500u);
+  EXPECT_EQ(st.counters.late, 500u);
+  EXPECT_EQ(st.counters.wrong_sequence, 0u);
+}
+
+TEST(E2EBound, TheAliasingHorizonIs15Cycles) {
+  // A frame exactly 15 n cycles late carries the counter of the cycle it arrives in: it is taken
+  // as that cycle's frame (only once), and the cycle's own frame is then counted as repeated.
+  // One 14 cycles late is a wrong sequence, 1..7 late.
+  const dp::E2ECheckerConfig cfg = dp::feedback_checker_config(1);
+  const uint8_t s = 50;
+  for (int n : {15, 30, 225}) {
+    dp::E2ECheckerState st;
+    EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(after(s, -n), 1), s), dp::E2EStatus::kOk)
+        << n;
+    EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(s, 2), s), dp::E2EStatus::kRepeated);
+  }
+  dp::E2ECheckerState st;
+  EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(after(s, -14)), s),
+            dp::E2EStatus::kWrongSequence);
+  EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(after(s, -16)), s), dp::E2EStatus::kLate);
+}
+
+TEST(E2EBound, OpeningTheSameCycleCounterAgainAcceptsItsFrameAgain) {
+  // 0x1019 cycles later the SYNC counter comes back; an explicit open starts the new cycle even
+  // when nothing was checked in between.
+  const dp::E2ECheckerConfig cfg = dp::feedback_checker_config(1);
+  dp::E2ECheckerState st;
+  EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(9), 9), dp::E2EStatus::kOk);
+  EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(9), 9), dp::E2EStatus::kRepeated);
+  dp::e2e_open_cycle(st, 9);
+  EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(9), 9), dp::E2EStatus::kOk);
+}
+
+TEST(E2EBound, WithoutASyncCounterNothingIsAccepted) {
+  const dp::E2ECheckerConfig cfg = dp::feedback_checker_config(1);
+  dp::E2ECheckerState st;
+  for (int s = 1; s <= 15; ++s) {
+    EXPECT_EQ(dp::e2e_check_bound(cfg, st, bound_feedback(static_cast<uint8_t>(s)), 0),
+              dp::E2EStatus::kWrongSequence);
+  }
+}
+
+TEST(E2EBound, ReceiveTheBoundFramesDeliversOnlyTheCyclesOwn) {
+  const uint8_t s = 17;
+  dp::E2ECheckerState st;
+  dp::Feedback out;
+  out.position_counts = -1;
+  const auto cfg = dp::feedback_checker_config(1);
+  auto r = dp::receive_feedback_bound(1, cfg, st, bound_feedback(after(s, -1), 99), s, out);
+  EXPECT_EQ(r.status, dp::CodecStatus::kE2E);
+  EXPECT_EQ(r.e2e, dp::E2EStatus::kLate);
+  EXPECT_EQ(out.position_counts, -1) << "untouched";
+  r = dp::receive_feedback_bound(1, cfg, st, bound_feedback(s, 42), s, out);
+  EXPECT_EQ(r.status, dp::CodecStatus::kOk);
+  EXPECT_EQ(out.position_counts, 42);
+  dp::Frame cmd;
+  ASSERT_EQ(dp::encode_command_bound(3, {0x0F, dp::SetpointKind::kVoltage, 1500}, s, cmd),
+            dp::CodecStatus::kOk);
+  dp::E2ECheckerState cs;
+  dp::Command c;
+  EXPECT_EQ(dp::receive_command_bound(3, dp::command_checker_config(3), cs, cmd, s, c).status,
+            dp::CodecStatus::kOk);
+  EXPECT_EQ(c.setpoint_raw, 1500);
+  EXPECT_EQ(dp::receive_command_bound(3, dp::command_checker_config(3), cs, cmd, s, c).e2e,
+            dp::E2EStatus::kRepeated);
+  EXPECT_EQ(dp::encode_command_bound(3, {0, dp::SetpointKind::kVoltage, 0}, 0, cmd),
+            dp::CodecStatus::kInvalidField);
 }

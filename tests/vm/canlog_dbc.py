@@ -11,7 +11,11 @@ A frame passes when
   - in an E2E-protected message (the project's layout: a *_Crc signal at 0|8 and a
     *_AliveCounter at 8|4), byte 0 is the CRC-8 SAE J1850 over Data ID 0xD000 | COB-ID (low
     byte, high byte) then bytes 1..DLC-1, and the alive counter is the previous frame's of the
-    same id + 1 modulo 15 (a boot-up of the sending node starts a new sequence).
+    same id + 1 modulo 15 (a boot-up of the sending node starts a new sequence);
+  - except the drive bus's cyclic frames (FB_AliveCounter of TPDO1, CMD_AliveCounter of
+    RPDO1), which are bound to their SYNC cycle: after a SYNC with counter s their counter is
+    s mod 15, at most one frame per id and cycle (an RPDO1 may also be late, with the counter
+    of one of the 7 cycles before; a TPDO1 never is: it goes out right after its SYNC).
 
 Only what the project's DBC uses is implemented: Intel byte order (@1) and simple
 multiplexing (one `M` signal, `m<k>` signals). A Motorola (@0) signal or an extended
@@ -34,6 +38,8 @@ LOG_RE = re.compile(r"^\((\d+\.\d+)\)\s+(\S+)\s+([0-9A-Fa-f]{3}|[0-9A-Fa-f]{8})#
 
 CRC8_POLY = 0x1D
 ALIVE_MODULO = 15
+BOUND_COUNTERS = {"FB_AliveCounter", "CMD_AliveCounter"}  # bound to the SYNC cycle
+BOUND_LATE = 7  # cycles a bound frame may be late (protocol/e2e.hpp kBoundLateCycles)
 DATA_ID_TAG = 0xD000
 
 
@@ -183,6 +189,8 @@ def check_log(messages, lines, path="LOG"):
     """Decodes every line; returns (frames that decoded, violations as 'path:line: why')."""
     frames, errors = [], []
     last_counter = {}  # can id -> alive counter of the previous frame of that id
+    sync_counter = None  # the counter of the last SYNC (None: none with a counter yet)
+    bound_seen = set()  # ids of the bound frames already seen since that SYNC
     for n, raw_line in enumerate(lines, 1):
         line = raw_line.rstrip("\n")
         if not line.strip():
@@ -219,6 +227,21 @@ def check_log(messages, lines, path="LOG"):
             want = e2e_crc(can_id, data)
             if data[0] != want:
                 errors.append(f"{where}: {msg.name}: E2E CRC 0x{data[0]:02X}, expected 0x{want:02X}")
+            elif cnt_sig.name in BOUND_COUNTERS:
+                counter = cnt_sig.raw(data)
+                if sync_counter is not None:
+                    want_counter = sync_counter % ALIVE_MODULO
+                    behind = (want_counter - counter) % ALIVE_MODULO
+                    late_ok = cnt_sig.name == "CMD_AliveCounter" and 1 <= behind <= BOUND_LATE
+                    if counter != want_counter and not late_ok:
+                        errors.append(f"{where}: {msg.name}: alive counter {counter} after SYNC "
+                                      f"{sync_counter} (expected {want_counter}: bound to the "
+                                      f"cycle)")
+                    elif counter == want_counter and can_id in bound_seen:
+                        errors.append(f"{where}: {msg.name}: alive counter {counter} twice after "
+                                      f"SYNC {sync_counter} (one frame per cycle)")
+                    if counter == want_counter:
+                        bound_seen.add(can_id)
             else:
                 counter = cnt_sig.raw(data)
                 prev = last_counter.get(can_id)
@@ -226,6 +249,9 @@ def check_log(messages, lines, path="LOG"):
                     errors.append(f"{where}: {msg.name}: alive counter {counter} after {prev} "
                                   f"(expected {(prev + 1) % ALIVE_MODULO})")
                 last_counter[can_id] = counter
+        if msg.name == "SYNC" and len(data) == 1:
+            sync_counter = data[0]
+            bound_seen = set()
         # A boot-up (heartbeat state 0) of a node: its protected streams start over.
         if msg.name.startswith("Heartbeat_") and data and data[0] == 0:
             node = sender_node(msg)

@@ -108,10 +108,18 @@ def main():
     expect_rejected(messages, flipped, "E2E CRC", "one bit flipped in a TPDO1 position")
 
     j = first(good, "201#")
-    dropped = good[:j + 3] + good[j + 4:]
-    expect_rejected(messages, dropped, "alive counter", "one RPDO1 missing from the log")
+    # The cyclic frames are bound to their SYNC: one RPDO1 in the cycle before its own (a late
+    # one, up to 7 cycles, is in range for an RPDO1), one logged twice in its cycle, one TPDO1 a
+    # cycle late.
+    # The second cycle's RPDO1 (SYNC, TPDO1, RPDO1: no TPDO2 after the first cycle) moved in
+    # front of its cycle's SYNC: in the first cycle it is ahead.
+    j2 = j + 1 + first(good[j + 1:], "201#")
+    ahead = good[:j2 - 2] + [good[j2]] + good[j2 - 2:j2] + good[j2 + 1:]
+    expect_rejected(messages, ahead, "bound to the cycle", "one RPDO1 in the cycle before its own")
     repeated = good[:j + 1] + [good[j]] + good[j + 1:]
-    expect_rejected(messages, repeated, "alive counter", "one RPDO1 logged twice")
+    expect_rejected(messages, repeated, "twice after SYNC", "one RPDO1 logged twice")
+    late_fb = good[:i + 1] + good[i + 2:i + 3] + [good[i]] + good[i + 3:]
+    expect_rejected(messages, late_fb, "bound to the cycle", "one TPDO1 after the next SYNC")
 
     unknown = list(good)
     unknown[j] = replace_frame(good[j], "7FF#00")

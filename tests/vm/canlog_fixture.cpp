@@ -7,9 +7,9 @@
 // Content (the self-test relies on it): boot-ups 0x741 and 0x701; an SDO write of 0x2012 =
 // 20000 uV and its answer; NMT start of drive 1; then 30 cycles of SYNC, TPDO1 (position
 // 100 k counts, velocity raw 10 k, Operation enabled; TPDO2 in cycle 0) and RPDO1
-// (controlword 0x000F, v_c = 0.5 k V at 20000 uV per LSB); NMT stop of controller 0x41,
-// NMT enter pre-operational of drive 1, heartbeat 0x741 "stopped"; one RPDO1 of drive 2 with
-// a torque setpoint (kind 1, raw -123).
+// (controlword 0x000F, v_c = 0.5 k V at 20000 uV per LSB), both bound to the SYNC counter k + 1;
+// NMT stop of controller 0x41, NMT enter pre-operational of drive 1, heartbeat 0x741 "stopped"; one
+// RPDO1 of drive 2 with a torque setpoint (kind 1, raw -123).
 #include <cstdio>
 
 #include "dservo/protocol/protocol.hpp"
@@ -55,7 +55,7 @@ int main(int argc, char** argv) {
   dp::nmt::encode_nmt({dp::nmt::Command::kStart, drive}, f);
   put(f);
 
-  dp::E2ESender fb_tx, st_tx, cmd_tx;
+  dp::E2ESender st_tx;
   for (int k = 0; k < 30; ++k) {
     dp::sync::encode_sync({true, static_cast<uint8_t>(k + 1)}, f);
     put(f);
@@ -67,13 +67,13 @@ int main(int argc, char** argv) {
     fb.state = dp::cia402::State::kOperationEnabled;
     fb.position_counts = 100 * k;
     fb.velocity_raw = static_cast<int16_t>(10 * k);
-    dp::encode_feedback(drive, fb, fb_tx, f);
+    dp::encode_feedback_bound(drive, fb, static_cast<uint8_t>(k + 1), f);
     put(f);
     dp::Command c;
     c.controlword = 0x000F;
     c.kind = dp::SetpointKind::kVoltage;
     c.setpoint_raw = dp::voltage_to_raw(0.5f * static_cast<float>(k), lsb_uV).raw;
-    dp::encode_command(drive, c, cmd_tx, f);
+    dp::encode_command_bound(drive, c, static_cast<uint8_t>(k + 1), f);
     put(f);
   }
   dp::nmt::encode_nmt({dp::nmt::Command::kStop, controller}, f);
@@ -83,12 +83,11 @@ int main(int argc, char** argv) {
   dp::nmt::encode_heartbeat(controller, dp::nmt::NodeState::kStopped, f);
   put(f);
 
-  dp::E2ESender cmd2_tx;
   dp::Command t;
   t.controlword = 0x000F;
   t.kind = dp::SetpointKind::kTorque;
   t.setpoint_raw = -123;
-  dp::encode_command(2, t, cmd2_tx, f);
+  dp::encode_command_bound(2, t, 30, f);  // answering the last SYNC (counter 30)
   put(f);
   return std::fclose(g_out) == 0 ? 0 : 1;
 }

@@ -33,6 +33,7 @@ FwSummary make_summary(const joint::JointConfig& cfg, bool lockstep, const joint
   s.frames_rejected.wrong_length = f.wrong_length;
   s.frames_rejected.repeated = f.repeated;
   s.frames_rejected.wrong_sequence = f.wrong_sequence;
+  s.frames_rejected.late = f.late;
   s.frames_rejected.status_frames = c.drive_status.wrong_crc + c.drive_status.wrong_length +
                                     c.drive_status.repeated + c.drive_status.wrong_sequence;
   s.feedback = {f.ok, f.ok_some_lost, f.lost_frames, f.initial, f.no_new_data};
@@ -82,6 +83,7 @@ std::string summary_json(const FwSummary& s) {
                           {"wrong_length", r.wrong_length},
                           {"repeated", r.repeated},
                           {"wrong_sequence", r.wrong_sequence},
+                          {"late", r.late},
                           {"status_frames", r.status_frames}};
   j["feedback"] = {{"ok", f.ok},
                    {"ok_some_lost", f.ok_some_lost},

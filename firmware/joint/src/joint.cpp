@@ -123,7 +123,6 @@ void Joint<S>::handle_nmt(nmt::Command c, StepOutputs& out, uint32_t cycle) {
     hb_ = nmt::HeartbeatProducerState{};
     supervisor_.reset_heartbeat();
     supervisor_.reset_streams();
-    cmd_tx_ = proto::E2ESender{};
     phase_ = Phase::kIdle;
     if (cfg_.autostart) nmt::node_apply(nmt_, nmt::Command::kStart);
   }
@@ -152,7 +151,7 @@ void Joint<S>::handle_frame(const Frame& f, StepOutputs& out, uint32_t cycle) {
   }
   if (f.id == proto::cob_id(proto::FunctionCode::kTpdo1, drive)) {
     // Before NMT Start a drive PDO is not expected: not ours to use.
-    if (bringup_.drive_started()) supervisor_.on_feedback(f);
+    if (bringup_.drive_started()) supervisor_.on_feedback(f, sync_counter_);
     return;
   }
   if (f.id == proto::cob_id(proto::FunctionCode::kTpdo2, drive)) {
@@ -187,6 +186,7 @@ void Joint<S>::handle_frame(const Frame& f, StepOutputs& out, uint32_t cycle) {
 
 template <class S>
 void Joint<S>::begin_cycle(const StepInputs& in) {
+  sync_counter_ = in.sync_counter;
   counters_.deadline_misses = sat_add(counters_.deadline_misses, in.deadline_misses);
   supervisor_.begin_cycle();
   bringup_.begin_cycle();
@@ -280,7 +280,9 @@ void Joint<S>::emit_cycle(uint32_t cycle, StepOutputs& out) {
   if (nmt::pdo_allowed(nmt_.state) && phase_ != Phase::kIdle) {
     const proto::Command c{cmd_.controlword, proto::SetpointKind::kVoltage, cmd_.setpoint_raw};
     Frame f;
-    if (proto::encode_command(cfg_.drive_node_id, c, cmd_tx_, f) == proto::CodecStatus::kOk) {
+    // Bound to this cycle's SYNC: the answer to the feedback of cycle k (rule 2).
+    if (proto::encode_command_bound(cfg_.drive_node_id, c, sync_counter_, f) ==
+        proto::CodecStatus::kOk) {
       emit(out, f);
       counters_.commands_sent = sat_add(counters_.commands_sent, 1);
     }

@@ -21,6 +21,7 @@ void accumulate(proto::E2ECounters& into, const proto::E2ECounters& c) {
   into.wrong_crc = sat_add(into.wrong_crc, c.wrong_crc);
   into.wrong_length = sat_add(into.wrong_length, c.wrong_length);
   into.no_new_data = sat_add(into.no_new_data, c.no_new_data);
+  into.late = sat_add(into.late, c.late);
 }
 
 }  // namespace
@@ -52,11 +53,11 @@ void FeedbackSupervisor::clear_counters() {
   bad_feedback_cycles_ = 0;
 }
 
-void FeedbackSupervisor::on_feedback(const proto::Frame& f) {
+void FeedbackSupervisor::on_feedback(const proto::Frame& f, uint8_t sync_counter) {
   saw_feedback_frame_ = true;
   proto::Feedback fb;
   const proto::ReceiveResult r =
-      proto::receive_feedback(cfg_.drive_node_id, cfg_.feedback, fb_st_, f, fb);
+      proto::receive_feedback_bound(cfg_.drive_node_id, cfg_.feedback, fb_st_, f, sync_counter, fb);
   if (r.status == proto::CodecStatus::kOk) {
     fb_ = fb;
     have_fb_ = true;

@@ -73,8 +73,8 @@ bool warning_or_limit_from_statusword(uint16_t statusword) {
 }
 
 // --- TPDO1 ----------------------------------------------------------------------------------
-CodecStatus encode_feedback(uint8_t node_id, const Feedback& fb, E2ESender& sender, Frame& out) {
-  if (!is_valid_node_id(node_id)) return CodecStatus::kInvalidNodeId;
+namespace {
+Frame feedback_frame(uint8_t node_id, const Feedback& fb) {
   Frame f = blank(cob_id(FunctionCode::kTpdo1, node_id), kFeedbackLen);
   const uint8_t state_code = static_cast<uint8_t>(static_cast<uint8_t>(fb.state) & 0x07u);
   f.data[1] = static_cast<uint8_t>((static_cast<unsigned>(state_code) << 4u) |
@@ -83,7 +83,24 @@ CodecStatus encode_feedback(uint8_t node_id, const Feedback& fb, E2ESender& send
   // Symmetric range as for every scaled int16 field: -32768 saturates to -32767.
   const int16_t v = fb.velocity_raw < -32767 ? static_cast<int16_t>(-32767) : fb.velocity_raw;
   bytes::put_u16(f.data, 6, bytes::from_i16(v));
+  return f;
+}
+}  // namespace
+
+CodecStatus encode_feedback(uint8_t node_id, const Feedback& fb, E2ESender& sender, Frame& out) {
+  if (!is_valid_node_id(node_id)) return CodecStatus::kInvalidNodeId;
+  Frame f = feedback_frame(node_id, fb);
   e2e_protect(sender, f);
+  out = f;
+  return CodecStatus::kOk;
+}
+
+CodecStatus encode_feedback_bound(uint8_t node_id, const Feedback& fb, uint8_t sync_counter,
+                                  Frame& out) {
+  if (!is_valid_node_id(node_id)) return CodecStatus::kInvalidNodeId;
+  if (sync_counter == 0u) return CodecStatus::kInvalidField;  // no SYNC counter: no binding
+  Frame f = feedback_frame(node_id, fb);
+  e2e_protect_counter(f, bound_counter(sync_counter));
   out = f;
   return CodecStatus::kOk;
 }
@@ -131,18 +148,36 @@ CodecStatus unpack_drive_status(uint8_t node_id, const Frame& f, DriveStatus& ou
 }
 
 // --- RPDO1 ----------------------------------------------------------------------------------
-CodecStatus encode_command(uint8_t node_id, const Command& cmd, E2ESender& sender, Frame& out) {
-  if (!is_valid_node_id(node_id)) return CodecStatus::kInvalidNodeId;
-  if (cmd.kind != SetpointKind::kVoltage && cmd.kind != SetpointKind::kTorque) {
-    return CodecStatus::kInvalidField;
-  }
+namespace {
+Frame command_frame(uint8_t node_id, const Command& cmd) {
   Frame f = blank(cob_id(FunctionCode::kRpdo1, node_id), kCommandLen);
   f.data[1] = static_cast<uint8_t>(static_cast<uint8_t>(cmd.kind) << 4);
   bytes::put_u16(f.data, 2, cmd.controlword);
   // -32768 is outside the symmetric setpoint range: saturate, never wrap.
   const int16_t sp = cmd.setpoint_raw < -32767 ? static_cast<int16_t>(-32767) : cmd.setpoint_raw;
   bytes::put_u16(f.data, 4, bytes::from_i16(sp));
+  return f;
+}
+bool kind_valid(SetpointKind k) {
+  return k == SetpointKind::kVoltage || k == SetpointKind::kTorque;
+}
+}  // namespace
+
+CodecStatus encode_command(uint8_t node_id, const Command& cmd, E2ESender& sender, Frame& out) {
+  if (!is_valid_node_id(node_id)) return CodecStatus::kInvalidNodeId;
+  if (!kind_valid(cmd.kind)) return CodecStatus::kInvalidField;
+  Frame f = command_frame(node_id, cmd);
   e2e_protect(sender, f);
+  out = f;
+  return CodecStatus::kOk;
+}
+
+CodecStatus encode_command_bound(uint8_t node_id, const Command& cmd, uint8_t sync_counter,
+                                 Frame& out) {
+  if (!is_valid_node_id(node_id)) return CodecStatus::kInvalidNodeId;
+  if (!kind_valid(cmd.kind) || sync_counter == 0u) return CodecStatus::kInvalidField;
+  Frame f = command_frame(node_id, cmd);
+  e2e_protect_counter(f, bound_counter(sync_counter));
   out = f;
   return CodecStatus::kOk;
 }
@@ -175,12 +210,13 @@ E2ECheckerConfig command_checker_config(uint8_t node_id, uint8_t max_delta) {
 }
 
 namespace {
-template <typename T, typename Unpack>
-ReceiveResult receive(uint8_t node_id, FunctionCode fc, const E2ECheckerConfig& cfg,
-                      E2ECheckerState& st, const Frame& f, T& out, Unpack unpack) {
+// id check, then `check` (the E2E check of the stream), then unpack.
+template <typename T, typename Check, typename Unpack>
+ReceiveResult receive(uint8_t node_id, FunctionCode fc, const Frame& f, T& out, Check check,
+                      Unpack unpack) {
   if (!is_valid_node_id(node_id)) return {CodecStatus::kInvalidNodeId, E2EStatus::kNoNewData};
   if (f.id != cob_id(fc, node_id)) return {CodecStatus::kWrongId, E2EStatus::kNoNewData};
-  const E2EStatus e = e2e_check(cfg, st, f);
+  const E2EStatus e = check();
   if (!e2e_deliverable(e)) return {CodecStatus::kE2E, e};
   T value;
   const CodecStatus c = unpack(node_id, f, value);
@@ -192,15 +228,34 @@ ReceiveResult receive(uint8_t node_id, FunctionCode fc, const E2ECheckerConfig& 
 
 ReceiveResult receive_feedback(uint8_t node_id, const E2ECheckerConfig& cfg, E2ECheckerState& st,
                                const Frame& f, Feedback& out) {
-  return receive(node_id, FunctionCode::kTpdo1, cfg, st, f, out, unpack_feedback);
+  return receive(
+      node_id, FunctionCode::kTpdo1, f, out, [&] { return e2e_check(cfg, st, f); },
+      unpack_feedback);
 }
 ReceiveResult receive_drive_status(uint8_t node_id, const E2ECheckerConfig& cfg,
                                    E2ECheckerState& st, const Frame& f, DriveStatus& out) {
-  return receive(node_id, FunctionCode::kTpdo2, cfg, st, f, out, unpack_drive_status);
+  return receive(
+      node_id, FunctionCode::kTpdo2, f, out, [&] { return e2e_check(cfg, st, f); },
+      unpack_drive_status);
 }
 ReceiveResult receive_command(uint8_t node_id, const E2ECheckerConfig& cfg, E2ECheckerState& st,
                               const Frame& f, Command& out) {
-  return receive(node_id, FunctionCode::kRpdo1, cfg, st, f, out, unpack_command);
+  return receive(
+      node_id, FunctionCode::kRpdo1, f, out, [&] { return e2e_check(cfg, st, f); }, unpack_command);
+}
+ReceiveResult receive_feedback_bound(uint8_t node_id, const E2ECheckerConfig& cfg,
+                                     E2ECheckerState& st, const Frame& f, uint8_t sync_counter,
+                                     Feedback& out) {
+  return receive(
+      node_id, FunctionCode::kTpdo1, f, out,
+      [&] { return e2e_check_bound(cfg, st, f, sync_counter); }, unpack_feedback);
+}
+ReceiveResult receive_command_bound(uint8_t node_id, const E2ECheckerConfig& cfg,
+                                    E2ECheckerState& st, const Frame& f, uint8_t sync_counter,
+                                    Command& out) {
+  return receive(
+      node_id, FunctionCode::kRpdo1, f, out,
+      [&] { return e2e_check_bound(cfg, st, f, sync_counter); }, unpack_command);
 }
 
 // --- COB-ID split ---------------------------------------------------------------------------

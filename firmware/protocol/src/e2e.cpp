@@ -101,6 +101,59 @@ E2EStatus e2e_check(const E2ECheckerConfig& config, E2ECheckerState& state, cons
   return status;
 }
 
+bool e2e_protect_counter(Frame& frame, uint8_t counter) {
+  if (frame.len < 2 || frame.len > kClassicMaxLen || counter >= kAliveCounterModulo) return false;
+  frame.data[1] = static_cast<uint8_t>((frame.data[1] & 0xF0u) | counter);
+  frame.data[0] = e2e_crc(e2e_data_id(frame.id), frame);
+  return true;
+}
+
+void e2e_open_cycle(E2ECheckerState& state, uint8_t sync_counter) {
+  state.open_sync_counter = sync_counter;
+  state.accepted_in_cycle = false;
+}
+
+E2EStatus e2e_check_bound(const E2ECheckerConfig& config, E2ECheckerState& state,
+                          const Frame& frame, uint8_t sync_counter) {
+  if (sync_counter != state.open_sync_counter) e2e_open_cycle(state, sync_counter);
+  state.consecutive_no_data = 0;
+  E2EStatus status;
+  if (frame.len != config.frame_len || frame.len < 2 || frame.len > kClassicMaxLen) {
+    status = E2EStatus::kWrongLength;
+    saturating_increment(state.counters.wrong_length);
+  } else if (frame.data[0] != e2e_crc(config.data_id, frame)) {
+    status = E2EStatus::kWrongCrc;
+    saturating_increment(state.counters.wrong_crc);
+  } else {
+    const uint8_t counter = static_cast<uint8_t>(frame.data[1] & kAliveCounterMask);
+    const uint8_t expected = bound_counter(sync_counter);
+    // Cycles the frame's counter is behind a_k, 0..14 (a counter of 15 is never sent).
+    const uint8_t behind = static_cast<uint8_t>(
+        (expected + kAliveCounterModulo - counter % kAliveCounterModulo) % kAliveCounterModulo);
+    if (sync_counter == 0u || counter >= kAliveCounterModulo) {
+      status = E2EStatus::kWrongSequence;
+      saturating_increment(state.counters.wrong_sequence);
+    } else if (behind == 0u) {
+      if (state.accepted_in_cycle) {
+        status = E2EStatus::kRepeated;
+        saturating_increment(state.counters.repeated);
+      } else {
+        status = E2EStatus::kOk;
+        saturating_increment(state.counters.ok);
+        state.accepted_in_cycle = true;
+      }
+    } else if (behind <= kBoundLateCycles) {
+      status = E2EStatus::kLate;
+      saturating_increment(state.counters.late);
+    } else {
+      status = E2EStatus::kWrongSequence;
+      saturating_increment(state.counters.wrong_sequence);
+    }
+  }
+  state.last_status = status;
+  return status;
+}
+
 E2EStatus e2e_check_no_data(E2ECheckerState& state) {
   saturating_increment(state.counters.no_new_data);
   saturating_increment(state.consecutive_no_data);

@@ -1,6 +1,7 @@
 #include "dservo/protocol/object_dictionary.hpp"
 
 #include "dservo/protocol/cyclic.hpp"
+#include "dservo/protocol/e2e.hpp"
 
 namespace dservo::protocol::od {
 namespace {
@@ -122,7 +123,10 @@ int find_entry(uint16_t index, uint8_t subindex, bool* index_exists) {
 bool value_allowed(const Entry& e, int64_t value) {
   if (value < e.min || value > e.max) return false;
   if (e.index == index::kModesOfOperation) return value == -1 || value == 10;
-  if (e.index == index::kSyncCounterOverflow) return value == 0 || value >= 2;  // CiA 301
+  // The cyclic frames are bound to the SYNC counter (e2e.hpp, "The cycle binding"): it must
+  // exist (0, a SYNC without counter, is refused) and wrap at a multiple of 15.
+  if (e.index == index::kSyncCounterOverflow)
+    return sync_overflow_binds(static_cast<uint32_t>(value));
   return true;
 }
 

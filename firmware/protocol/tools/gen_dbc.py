@@ -170,7 +170,8 @@ def main():
             sg("FB_Velocity", 48, 16, signed=True, factor=15.625, lo=-511984.375, hi=511984.375,
                unit="counts/s", rx=c),
         ]))
-        comments.append(f'CM_ BO_ {tpdo1} "TPDO1 of drive {j}, on every SYNC, E2E protected (CRC-8 SAE J1850 over Data ID 0x{0xD000 | tpdo1:04X} and bytes 1..7).";')
+        comments.append(f'CM_ BO_ {tpdo1} "TPDO1 of drive {j}, on every SYNC, E2E protected (CRC-8 SAE J1850 over Data ID 0x{0xD000 | tpdo1:04X} and bytes 1..7); bound to its SYNC cycle: FB_AliveCounter = SYNC_Counter mod 15.";')
+        comments.append(f'CM_ SG_ {tpdo1} FB_AliveCounter "The SYNC counter of the cycle mod 15 (0x1019 a multiple of 15); a receiver accepts it only in that cycle.";')
         values.append(f'VAL_ {tpdo1} FB_State 0 "NotReadyToSwitchOn" 1 "SwitchOnDisabled" '
                       '2 "ReadyToSwitchOn" 3 "SwitchedOn" 4 "OperationEnabled" 5 "QuickStopActive" '
                       '6 "FaultReactionActive" 7 "Fault" ;')
@@ -187,6 +188,7 @@ def main():
                unit="%", rx=d, mux="m1"),
         ]))
         comments.append(f'CM_ BO_ {rpdo1} "RPDO1 of drive {j}, every cycle, E2E protected (Data ID 0x{0xD000 | rpdo1:04X}); kind 0 = target voltage 0x2010 (mode -1, {args.lsb_uv} uV per LSB = object 0x2012), 1 = target torque 0x6071 (mode 10, % of rated torque 0x6076).";')
+        comments.append(f'CM_ SG_ {rpdo1} CMD_AliveCounter "The SYNC counter of the cycle it answers mod 15; the drive accepts it only in that cycle, once (a repeated or late frame is counted and never acted on).";')
         values.append(f'VAL_ {rpdo1} CMD_SetpointKind 0 "Voltage" 1 "Torque" ;')
 
         tpdo2 = 0x280 + j

@@ -26,8 +26,8 @@ constexpr double kQuickStopDone_rad_s = 1.0;
 
 std::uint32_t DriveRejects::total() const {
   std::uint32_t t = 0;
-  for (std::uint32_t v : {e2e_repeated, e2e_wrong_sequence, e2e_wrong_crc, e2e_wrong_length,
-                          invalid_field, mode_mismatch, bad_service}) {
+  for (std::uint32_t v : {e2e_repeated, e2e_late, e2e_wrong_sequence, e2e_wrong_crc,
+                          e2e_wrong_length, invalid_field, mode_mismatch, bad_service}) {
     t = sat_add(t, v);
   }
   return t;
@@ -86,9 +86,8 @@ void DriveNode::reset_communication() {
   }
   hb_tx_ = {};
   hb_rx_ = {};
-  tpdo1_tx_ = {};
   tpdo2_tx_ = {};
-  rpdo_rx_ = {};
+  // The RPDO1 binding needs no restart (the SYNC orders every frame); its counts run on.
   status_sent_ = false;
   stale_run_ = 0;
   rpdo_timeout_active_ = false;
@@ -141,8 +140,11 @@ void DriveNode::publish_status(bool force) {
   }
 }
 
-void DriveNode::on_sync(std::uint32_t cycle, const DriveSensors& sensors) {
+void DriveNode::on_sync(std::uint32_t cycle, std::uint8_t sync_counter,
+                        const DriveSensors& sensors) {
   const std::uint32_t now_us = cycle * config_.period_us;  // wraps; compared wrap-safely
+  sync_counter_ = sync_counter;
+  dp::e2e_open_cycle(rpdo_rx_, sync_counter_);  // cycle k: nothing of it taken yet
   fresh_command_ = false;
   e2e_emcy_this_cycle_ = false;
   last_motor_velocity_rad_s_ = sensors.motor_velocity_rad_s;
@@ -193,7 +195,7 @@ void DriveNode::on_sync(std::uint32_t cycle, const DriveSensors& sensors) {
     fb.state = sm_.state;
     fb.warning_or_limit = dp::warning_or_limit_from_statusword(statusword_);
     dp::Frame f;
-    if (dp::encode_feedback(node_id_, fb, tpdo1_tx_, f) == dp::CodecStatus::kOk) push(f);
+    if (dp::encode_feedback_bound(node_id_, fb, sync_counter_, f) == dp::CodecStatus::kOk) push(f);
   }
 }
 
@@ -214,8 +216,6 @@ void DriveNode::handle_nmt(const dp::Frame& f) {
     if (nmt::encode_boot_up(node_id_, b)) push(b);
   }
   if (ev.state == nmt::NodeState::kOperational && before != nmt::NodeState::kOperational) {
-    // A fresh RPDO1 stream: the controller's counter ran on while the drive ignored it.
-    rpdo_rx_ = {};
     status_sent_ = false;  // TPDO2 once after Start
     stale_run_ = 0;
     rpdo_timeout_active_ = false;
@@ -225,11 +225,11 @@ void DriveNode::handle_nmt(const dp::Frame& f) {
 void DriveNode::count_e2e_reject(dp::E2EStatus s) {
   DriveRejects& r = counters_.rejected;
   switch (s) {
-    case dp::E2EStatus::kInitial:
-      sat_increment(r.e2e_initial);
-      return;  // not a failure: the stream synchronises
     case dp::E2EStatus::kRepeated:
       sat_increment(r.e2e_repeated);
+      break;
+    case dp::E2EStatus::kLate:
+      sat_increment(r.e2e_late);
       break;
     case dp::E2EStatus::kWrongSequence:
       sat_increment(r.e2e_wrong_sequence);
@@ -252,27 +252,30 @@ void DriveNode::count_e2e_reject(dp::E2EStatus s) {
 }
 
 bool DriveNode::handle_rpdo1(const dp::Frame& f) {
-  if (!nmt::pdo_allowed(nmt_.state)) {
-    sat_increment(counters_.rejected.not_operational);
-    return false;
-  }
   dp::Command c;
-  const dp::ReceiveResult r =
-      dp::receive_command(node_id_, dp::command_checker_config(node_id_), rpdo_rx_, f, c);
+  const dp::ReceiveResult r = dp::receive_command_bound(
+      node_id_, dp::command_checker_config(node_id_), rpdo_rx_, f, sync_counter_, c);
+  const bool bound = r.e2e == dp::E2EStatus::kOk;  // the controller's answer to this cycle
+  if (!nmt::pdo_allowed(nmt_.state)) {
+    // No PDO is processed outside NMT Operational; the binding still says whether the
+    // controller is done with the cycle.
+    sat_increment(counters_.rejected.not_operational);
+    return bound;
+  }
   if (r.status == dp::CodecStatus::kE2E) {
     count_e2e_reject(r.e2e);
     return false;
   }
   if (r.status != dp::CodecStatus::kOk) {
     sat_increment(counters_.rejected.invalid_field);
-    return false;
+    return bound;
   }
   const auto mode = static_cast<std::int8_t>(od_value(od::index::kModesOfOperation, 0));
   if (!dp::setpoint_matches_mode(c.kind, mode)) {
     // The whole frame is refused: a controller sending the wrong kind is misconfigured, and
     // its controlword must not enable a drive it does not understand.
     sat_increment(counters_.rejected.mode_mismatch);
-    return false;
+    return bound;
   }
   command_ = c;
   fresh_command_ = true;
@@ -287,10 +290,10 @@ bool DriveNode::on_frame(const dp::Frame& f, std::uint32_t cycle) {
     return false;
   }
   if (f.id == dp::cob_id(dp::FunctionCode::kRpdo1, node_id_)) {
-    const bool accepted = handle_rpdo1(f);
+    const bool bound = handle_rpdo1(f);
     return buslink::ends_controller_cycle(
         f, node_id_,
-        accepted ? buslink::CommandVerdict::kAccepted : buslink::CommandVerdict::kRejected);
+        bound ? buslink::CommandVerdict::kAccepted : buslink::CommandVerdict::kRejected);
   }
   if (f.id == dp::cob_id(dp::FunctionCode::kSdoRx, node_id_)) {
     if (!nmt::sdo_allowed(nmt_.state)) return false;

@@ -106,16 +106,17 @@ const SimCore::Frames& SimCore::begin_cycle() {
   in_cycles_ = true;
   // Every drive's frames of this cycle are made at once (sensors at t_k) and go out in the
   // order of rule 1.
+  // The SYNC counter s_k first: the cycle's TPDO1 and RPDO1 are bound to it.
+  sync_counter_ = dp::sync::next_counter(sync_counter_, dp::sync::kMaxOverflow);
   const Measurement& m = plant_.measure();
   std::array<buslink::DriveBurst, kMaxJoints> bursts{};
   for (std::size_t k = 0; k < drives_.size(); ++k) {
     const auto i = static_cast<Eigen::Index>(joints_[k] - 1);
     const DriveSensors sensors{m.encoder_counts[i], m.motor_velocity_rad_s[i], m.current_A[i]};
-    drives_[k].on_sync(cycle32(), sensors);
+    drives_[k].on_sync(cycle32(), sync_counter_, sensors);
     router_.open_cycle(k);
     bursts[k] = {drives_[k].outputs(), drives_[k].output_count()};
   }
-  sync_counter_ = dp::sync::next_counter(sync_counter_, dp::sync::kMaxOverflow);
   dp::Frame sync;
   dp::sync::encode_sync(dp::sync::Sync{true, sync_counter_}, sync);
   std::array<dp::Frame, kMaxFrames> ordered;

@@ -38,10 +38,12 @@ class JointPort {
   // protocol frame, which is then never acted on.
   bool to_protocol(const hal::CanFrame& h, protocol::Frame& f) { return bridge_.to_protocol(h, f); }
 
-  // One step of cycle `cycle` with the frames taken since the last one.
-  void step(uint32_t cycle, uint32_t deadline_misses, bool fault_reset) {
+  // One step of cycle `cycle` (its SYNC counter `sync_counter`, 0: none) with the frames taken
+  // since the last one.
+  void step(uint32_t cycle, uint8_t sync_counter, uint32_t deadline_misses, bool fault_reset) {
     joint::StepInputs in;
     in.cycle = cycle;
+    in.sync_counter = sync_counter;
     in.frames = batch_.data();
     in.frame_count = batch_.size();
     in.deadline_misses = deadline_misses;
@@ -52,12 +54,14 @@ class JointPort {
     if (telemetry_ != nullptr) telemetry_->row(out_.telemetry);
     batch_.clear();
     last_cycle_ = cycle;
+    last_sync_counter_ = sync_counter;
   }
   // The orderly stop: one more step, in the cycle after the last, that disables the drive
   // (controlword 0, zero command) and sends that out.
   void shut_down() {
     joint::StepInputs in;
     in.cycle = last_cycle_ + 1;
+    in.sync_counter = last_sync_counter_;  // the last cycle's binding: no new SYNC came
     in.shutdown = true;
     joint_.step(in, out_);
     send_outputs();
@@ -92,6 +96,7 @@ class JointPort {
   joint::StepOutputs out_;
   RunStats stats_;
   uint32_t last_cycle_ = 0;
+  uint8_t last_sync_counter_ = 0;
   uint64_t send_failures_ = 0;
 };
 

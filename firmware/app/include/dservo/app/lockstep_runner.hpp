@@ -2,8 +2,12 @@
 // lockstep.hpp): cycle k begins with the k-th SYNC period since the first SYNC (SyncClock).
 // Frames that came before the SYNC belong to this cycle; after the SYNC, if feedback is due,
 // the wait for the drive's TPDO1 is bounded; then one step, and the frames go out with RPDO1
-// last. Before its first SYNC the node announces itself (heartbeat, every 100 ms of the clock)
-// so that a SYNC producer started later learns of it and begins.
+// last, bound to the cycle's SYNC counter. The loop never falls behind: after a SYNC it first
+// takes every frame already waiting; when newer SYNCs are among them (the process was stopped,
+// e.g. SIGSTOP, or starved), it answers only the newest, and the cycles it skipped are counted
+// (skipped_cycles, and as missed deadlines of the step, the summary's deadline_misses). Before its
+// first SYNC the node announces itself (heartbeat, every 100 ms of the clock) so that a SYNC
+// producer started later learns of it and begins.
 //
 // The loop over a hal::CanBus and a hal::Clock (run()); a caller with its own scheduling can
 // drive the same logic frame by frame (on_frame(), then finish_cycle()).
@@ -29,6 +33,7 @@ struct LockstepCounters {
   uint64_t sync_seen = 0;               // SYNC frames (duplicates included)
   uint64_t sync_timeouts = 0;           // receive calls that gave no frame
   uint64_t feedback_waits_expired = 0;  // cycles stepped without the drive's TPDO1
+  uint64_t skipped_cycles = 0;          // cycles never answered (newer SYNCs were waiting)
 };
 
 template <class S>
@@ -56,7 +61,8 @@ class LockstepRunner {
       protocol::Frame f;
       if (!port_.to_protocol(h, f)) continue;
       if (!on_frame(f)) continue;
-      if (port_.joint().expects_feedback()) wait_feedback(ctl);
+      const bool fed = drain();
+      if (!fed && port_.joint().expects_feedback()) wait_feedback(ctl);
       finish_cycle(ctl);
     }
   }
@@ -73,7 +79,15 @@ class LockstepRunner {
     ++counters_.sync_seen;
     return sync_.on_sync(sy).new_cycle;  // false: a duplicated SYNC
   }
-  void finish_cycle(const RunControl& ctl) { port_.step(sync_.cycle(), 0, ctl.take_fault_reset()); }
+  // Steps the current cycle; every cycle between the last one answered and this one is a
+  // skipped cycle (passed to the step as missed deadlines).
+  void finish_cycle(const RunControl& ctl) {
+    const uint32_t skipped = sync_.cycle() - (answered_ ? last_answered_ + 1u : 0u);
+    counters_.skipped_cycles += skipped;
+    port_.step(sync_.cycle(), sync_.counter(), skipped, ctl.take_fault_reset());
+    last_answered_ = sync_.cycle();
+    answered_ = true;
+  }
   uint32_t cycle() const { return sync_.cycle(); }
   const LockstepCounters& counters() const { return counters_; }
 
@@ -88,6 +102,30 @@ class LockstepRunner {
     }
   }
 
+  // Takes every frame already waiting, without blocking. A SYNC among them opens a newer cycle:
+  // the one opened before is skipped (never answered) and the frames taken so far stay in the
+  // batch (the joint judges a TPDO1 of a skipped cycle late: bound to another SYNC). True if the
+  // drive's TPDO1 came after the newest SYNC (no need to wait for it).
+  bool drain() {
+    const uint8_t drive = port_.joint().config().drive_node_id;
+    bool fed = false;
+    hal::CanFrame g;
+    while (!port_.batch_full() &&
+           port_.bus().receive(g, hal::Timeout::no_wait()) == hal::Status::ok) {
+      protocol::Frame pf;
+      if (!port_.to_protocol(g, pf)) continue;
+      protocol::sync::Sync sy;
+      if (protocol::sync::decode_sync(pf, sy)) {
+        ++counters_.sync_seen;
+        if (sync_.on_sync(sy).new_cycle) fed = false;  // a newer cycle: wait for its feedback
+        continue;
+      }
+      port_.take(pf);
+      fed = fed || buslink::is_cycle_feedback(pf, drive);
+    }
+    return fed;
+  }
+
   void wait_feedback(const RunControl& ctl) {
     const uint8_t drive = port_.joint().config().drive_node_id;
     const hal::TimeNs until =
@@ -100,7 +138,14 @@ class LockstepRunner {
       if (port_.bus().receive(g, hal::Timeout::from_ns(left)) != hal::Status::ok) continue;
       protocol::Frame pf;
       if (!port_.to_protocol(g, pf)) continue;
-      port_.take(pf);  // everything that came is this cycle's (a SYNC too: the joint ignores it)
+      protocol::sync::Sync sy;
+      if (protocol::sync::decode_sync(pf, sy)) {
+        // The producer gave up on this cycle (its deadline): answer the newer one instead.
+        ++counters_.sync_seen;
+        sync_.on_sync(sy);
+        continue;
+      }
+      port_.take(pf);  // everything else that came is this cycle's
       got = buslink::is_cycle_feedback(pf, drive);
     }
     if (!got) ++counters_.feedback_waits_expired;
@@ -111,6 +156,8 @@ class LockstepRunner {
   LockstepConfig cfg_;
   buslink::SyncClock sync_;
   LockstepCounters counters_{};
+  uint32_t last_answered_ = 0;  // the cycle of the last step
+  bool answered_ = false;
 };
 
 }  // namespace dservo::app

@@ -10,6 +10,7 @@
 #include "dservo/app/run_control.hpp"
 #include "dservo/hal/clock.h"
 #include "dservo/hal/periodic_timer.h"
+#include "dservo/protocol/nmt.hpp"
 
 namespace dservo::app {
 
@@ -24,6 +25,7 @@ class RealtimeRunner {
     hal::PeriodicTimer timer(clock_, period_ns);
     timer.start();
     uint32_t cycle = 0;
+    uint8_t sync_counter = 0;  // of the newest SYNC taken; 0: none yet
     bool first = true;
     while (!ctl.stopped() && !ctl.cycles_done(port_.stats().cycles)) {
       const hal::TimerTick t = timer.wait();
@@ -33,9 +35,13 @@ class RealtimeRunner {
       while (!port_.batch_full() &&
              port_.bus().receive(h, hal::Timeout::no_wait()) == hal::Status::ok) {
         protocol::Frame f;
-        if (port_.to_protocol(h, f)) port_.take(f);
+        if (!port_.to_protocol(h, f)) continue;
+        protocol::sync::Sync sy;
+        if (protocol::sync::decode_sync(f, sy)) sync_counter = protocol::sync::binding_counter(sy);
+        port_.take(f);
       }
-      port_.step(cycle, static_cast<uint32_t>(t.missed), ctl.take_fault_reset());
+      // The cyclic frames are bound to the newest SYNC that came (protocol/e2e.hpp).
+      port_.step(cycle, sync_counter, static_cast<uint32_t>(t.missed), ctl.take_fault_reset());
     }
     wake_ = timer.latency();
   }

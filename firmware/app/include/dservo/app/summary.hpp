@@ -20,6 +20,7 @@ struct FwSummary {
   // Feedback frames (TPDO1) that failed a check, by reason, and status frames (TPDO2).
   struct Rejected {
     uint32_t total = 0, wrong_crc = 0, wrong_length = 0, repeated = 0, wrong_sequence = 0;
+    uint32_t late = 0;  // bound to an earlier SYNC cycle (protocol/e2e.hpp)
     uint32_t status_frames = 0;
   } frames_rejected;
   struct Feedback {

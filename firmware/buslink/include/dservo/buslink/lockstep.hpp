@@ -13,14 +13,31 @@
 //    cycle must already be in front of it; a controller that waits for its TPDO1 then has every
 //    other frame of its drive's burst.
 //
-//  Rule 2, the controller's cycle (`is_cycle_feedback`, and SyncClock for the cycle number).
-//    A controller takes the frames that came before the SYNC as this cycle's; after the SYNC,
-//    when its drive's feedback is due, it waits (bounded) for its drive's TPDO1; then it steps
-//    once and sends its frames with its RPDO1 last.
+//  Rule 2, the controller's cycle (`is_cycle_feedback`, and SyncClock for the cycle number and
+//    the SYNC counter s_k). A controller takes the frames that came before the SYNC as this
+//    cycle's; after the SYNC, when its drive's feedback is due, it waits (bounded) for its
+//    drive's TPDO1; then it steps once and sends its frames with its RPDO1 last. Both cyclic
+//    frames carry a_k = s_k mod 15: the drive's TPDO1 of cycle k, and the controller's RPDO1
+//    answering it; the controller accepts only the TPDO1 of cycle k (e2e_check_bound against
+//    s_k). A controller never falls behind: when it takes a SYNC while newer ones are already
+//    waiting (it was stopped), it drains to the newest, counts the cycles it skipped and answers
+//    only the newest.
 //
 //  Rule 3, the end of a controller's cycle (`ends_controller_cycle`). At the SYNC producer a
-//    controller's cycle ends with its RPDO1. The plant advances one period when the cycle of
-//    every driven joint has ended (or the producer's deadline passed).
+//    controller's cycle k ends only with an accepted RPDO1 of cycle k: one that passed the
+//    cycle binding at its drive (E2E: CRC and length good, alive counter a_k = s_k mod 15 of
+//    SYNC k, the first such frame in the cycle; protocol/e2e.hpp e2e_check_bound). A corrupted,
+//    repeated (duplicated, replayed) or late frame (the counter of an earlier cycle) never ends
+//    a cycle: it is counted and never acted on. The plant advances one period when the cycle of
+//    every driven joint has ended; a joint whose cycle has not ended by the producer's
+//    wall-clock deadline has missed that cycle (counted; its drive treats the cycle as stale).
+//    Why: a cycle ended by any other frame lets the plant run ahead of the controller's
+//    commands, and each such cycle adds one cycle of command lag for the rest of the run (a 1 %
+//    duplication of RPDO1s did that). With the binding, the command applied over
+//    [t_k, t_k+1] is the controller's answer to the feedback of t_k or nothing, never an older one:
+//    lag is impossible by construction. What the drive then does with the content (ignored
+//    outside NMT Operational, refused for a wrong setpoint kind) is the drive's business: the
+//    answer of cycle k arrived, and the bus does not wait any longer for it.
 //
 //  Rule 4, holding back (`CycleGate`). A frame from a controller that reaches the SYNC producer
 //    after that controller's cycle ended belongs to the next cycle: it is held and handed to the
@@ -33,23 +50,28 @@
 #include <cstdint>
 
 #include "dservo/buslink/frame_list.hpp"
+#include "dservo/protocol/e2e.hpp"
 #include "dservo/protocol/frame.hpp"
 
 namespace dservo::buslink {
 
 namespace proto = dservo::protocol;
 
-// What the drive made of a controller's RPDO1 (it checks E2E, length and fields first).
+// What the drive made of a controller's RPDO1: kAccepted when it passed the cycle binding
+// (e2e_check_bound gave kOk for the drive's current cycle), kRejected otherwise (wrong CRC or
+// length, repeated, late, wrong sequence).
 enum class CommandVerdict : uint8_t { kAccepted, kRejected };
+inline constexpr CommandVerdict command_verdict(proto::E2EStatus bound_check) {
+  return bound_check == proto::E2EStatus::kOk ? CommandVerdict::kAccepted
+                                              : CommandVerdict::kRejected;
+}
 
-// Rule 3. True if `f`, handled by the drive `drive_node_id`, ends its controller's cycle.
-// Today any RPDO1 of that drive does, accepted or not: a frame that failed its check still says
-// "this joint is done with the cycle" (the drive counts it and treats the cycle as stale).
-// Tightening the rule to "a valid RPDO1 of this cycle" is a change of this function only.
+// Rule 3. True if `f`, handled by the drive `drive_node_id` with `verdict`, ends its
+// controller's cycle: only an accepted RPDO1 of that drive.
 constexpr bool ends_controller_cycle(const proto::Frame& f, uint8_t drive_node_id,
                                      CommandVerdict verdict) {
-  static_cast<void>(verdict);
-  return f.id == proto::cob_id(proto::FunctionCode::kRpdo1, drive_node_id);
+  return f.id == proto::cob_id(proto::FunctionCode::kRpdo1, drive_node_id) &&
+         verdict == CommandVerdict::kAccepted;
 }
 
 // Rule 2. True if `f` is the feedback a controller of drive `drive_node_id` waits for after the

@@ -8,6 +8,8 @@
 //    equals the last one is a duplicate and starts no new cycle.
 //  - A SYNC without counter, or the first with a counter after one without, is one period.
 //  - The cycle number wraps modulo 2^32: users compare cycles by unsigned difference.
+//  - counter(): the SYNC counter s_k of the current cycle, what its cyclic frames are bound to
+//    (protocol/e2e.hpp, "The cycle binding"); 0 when that SYNC had no counter.
 #pragma once
 
 #include <cstdint>
@@ -45,6 +47,7 @@ class SyncClock {
 
   bool started() const { return started_; }  // a SYNC has been seen
   uint32_t cycle() const { return cycle_; }
+  uint8_t counter() const { return last_counter_; }  // s_k of the current cycle, 0: none
 
  private:
   uint32_t overflow_;

@@ -90,6 +90,10 @@ struct StepInputs {
   bool fault_reset = false;      // operator request: clears a latched fault
   bool shutdown = false;         // the application stops: disable the drive, zero command
   uint32_t deadline_misses = 0;  // deadlines missed since the previous step
+  // The counter of this cycle's SYNC (1..0x1019): the drive's TPDO1 is accepted only with the
+  // alive counter it binds (a_k = s_k mod 15), and the RPDO1 carries it. 0: the SYNC had no
+  // counter (or none came yet): nothing can be bound, no TPDO1 is accepted and no RPDO1 sent.
+  uint8_t sync_counter = 0;
 };
 
 inline constexpr std::size_t kMaxOutFrames = 8;
@@ -158,7 +162,7 @@ class Joint {
   DriveBringup bringup_{};
   ControlStep<S> control_{};
   DriveCommand cmd_{};
-  proto::E2ESender cmd_tx_{};
+  uint8_t sync_counter_ = 0;  // StepInputs::sync_counter of the cycle being stepped
   Counters counters_{};  // those of the joint itself (the pieces keep their own)
 };
 

@@ -45,8 +45,9 @@ class FeedbackSupervisor {
     saw_feedback_frame_ = false;
   }
 
-  // A TPDO1 of the drive (only while the drive is started).
-  void on_feedback(const proto::Frame& f);
+  // A TPDO1 of the drive (only while the drive is started), in the cycle of SYNC counter
+  // `sync_counter`: only the TPDO1 bound to that cycle is taken (protocol/e2e.hpp).
+  void on_feedback(const proto::Frame& f, uint8_t sync_counter);
   // A TPDO2 of the drive (only while the drive is started).
   void on_status(const proto::Frame& f);
   // A heartbeat (or boot-up) of the drive at now_us.

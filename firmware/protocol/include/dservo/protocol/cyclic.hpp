@@ -5,6 +5,7 @@
 //  TPDO1 0x180+n  drive -> controller, every SYNC, DLC 8      feedback
 //  TPDO2 0x280+n  drive -> controller, on change, DLC 7       full statusword, mode, error code
 //  RPDO1 0x200+n  controller -> drive, every cycle, DLC 6     controlword + setpoint
+// TPDO1 and RPDO1 are bound to their SYNC cycle (the *_bound functions); TPDO2 counts +1 per frame.
 #pragma once
 
 #include <cstdint>
@@ -129,6 +130,14 @@ CodecStatus encode_feedback(uint8_t node_id, const Feedback& fb, E2ESender& send
 CodecStatus encode_drive_status(uint8_t node_id, const DriveStatus& st, E2ESender& sender,
                                 Frame& out);
 CodecStatus encode_command(uint8_t node_id, const Command& cmd, E2ESender& sender, Frame& out);
+// TPDO1 and RPDO1 as they go on the drive bus: bound to their SYNC cycle (e2e.hpp, "The cycle
+// binding"): the alive counter is bound_counter(sync_counter), sync_counter the counter of the
+// SYNC of the cycle the frame belongs to. sync_counter 0 (a SYNC without counter) binds nothing:
+// kInvalidField, nothing written.
+CodecStatus encode_feedback_bound(uint8_t node_id, const Feedback& fb, uint8_t sync_counter,
+                                  Frame& out);
+CodecStatus encode_command_bound(uint8_t node_id, const Command& cmd, uint8_t sync_counter,
+                                 Frame& out);
 
 // Unpack without E2E checking (tools, logs, tests): checks id, length and the fields' reserved
 // values, which are refused (kInvalidField): TPDO1 velocity 0x8000, TPDO2 byte 1 bits 4..7,
@@ -156,6 +165,14 @@ ReceiveResult receive_drive_status(uint8_t node_id, const E2ECheckerConfig& cfg,
                                    E2ECheckerState& st, const Frame& f, DriveStatus& out);
 ReceiveResult receive_command(uint8_t node_id, const E2ECheckerConfig& cfg, E2ECheckerState& st,
                               const Frame& f, Command& out);
+// The same with the bound check (e2e_check_bound) against the receiver's cycle, the one of SYNC
+// counter `sync_counter`: the drive bus's TPDO1 (at the controller) and RPDO1 (at the drive).
+ReceiveResult receive_feedback_bound(uint8_t node_id, const E2ECheckerConfig& cfg,
+                                     E2ECheckerState& st, const Frame& f, uint8_t sync_counter,
+                                     Feedback& out);
+ReceiveResult receive_command_bound(uint8_t node_id, const E2ECheckerConfig& cfg,
+                                    E2ECheckerState& st, const Frame& f, uint8_t sync_counter,
+                                    Command& out);
 
 // Condensed status of TPDO1 from a full statusword (used by the drive when it encodes TPDO1).
 bool warning_or_limit_from_statusword(uint16_t statusword);

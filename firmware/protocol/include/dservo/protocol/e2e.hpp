@@ -6,6 +6,12 @@
 //   byte 1 b0-3  alive counter 0..14 (15 is never sent; a received 15 is a sequence error)
 //   byte 1 b4-7  frame-specific (state, multiplexer) and covered by the CRC
 //   bytes 2..len-1  payload, covered by the CRC
+//
+// Two ways of filling the alive counter. A free stream (TPDO2, the system bus) counts +1 per
+// frame sent (E2ESender, e2e_check). The two cyclic frames of the drive bus, TPDO1 and RPDO1,
+// are bound to their SYNC cycle instead (e2e_protect_counter, e2e_check_bound): the counter of a
+// frame of cycle k is a_k = s_k mod 15, s_k the counter of SYNC k, so a receiver can tell a frame
+// of this cycle from a repeated or a late one by the counter alone.
 // CRC input, in this order: Data ID low byte, Data ID high byte, frame bytes 1..len-1. One
 // continuous CRC computation (init 0xFF, final XOR 0xFF). The Data ID is derived from the CAN id
 // (e2e_data_id), and the Data ID is never transmitted: a frame whose payload was meant for
@@ -73,6 +79,7 @@ enum class E2EStatus : uint8_t {
   kWrongCrc,       // CRC mismatch: corrupted, or a frame for another Data ID
   kWrongLength,    // DLC differs from the configured length
   kNoNewData,      // no frame arrived in the cycle (stale)
+  kLate,           // bound streams: CRC good, the counter of an earlier cycle (a_{k-1}..a_{k-7})
 };
 
 // True only for the statuses whose payload may be acted on.
@@ -97,6 +104,7 @@ struct E2ECounters {
   uint32_t wrong_crc = 0;
   uint32_t wrong_length = 0;
   uint32_t no_new_data = 0;
+  uint32_t late = 0;  // bound streams only
 };
 
 struct E2ECheckerState {
@@ -105,6 +113,9 @@ struct E2ECheckerState {
   uint32_t consecutive_no_data = 0;  // cycles in a row without a frame (saturating)
   E2ECounters counters{};
   E2EStatus last_status = E2EStatus::kNoNewData;
+  // Bound streams (e2e_check_bound): the receiver's open cycle, by the counter of its SYNC.
+  uint8_t open_sync_counter = 0;   // s_k of the open cycle; 0: none opened yet
+  bool accepted_in_cycle = false;  // a frame of the open cycle has been delivered
 };
 
 // Checks one received frame. Reference-counter policy: every CRC-good frame with a counter in
@@ -115,5 +126,68 @@ E2EStatus e2e_check(const E2ECheckerConfig& config, E2ECheckerState& state, cons
 
 // Records a cycle in which no frame of this stream arrived.
 E2EStatus e2e_check_no_data(E2ECheckerState& state);
+
+// --- The cycle binding of the cyclic frames (TPDO1, RPDO1)
+// ----------------------------------------
+//
+// The rule: a frame that belongs to SYNC cycle k carries the alive counter a_k = s_k mod 15,
+// where s_k (1..0x1019) is the counter of SYNC k. The SYNC counter overflow must be a multiple
+// of 15 (15, 30, ..., 240), so that a_k runs on by +1 across the wrap of s (240 -> 1 gives
+// 0 -> 1). A receiver judges a frame in the cycle in which it receives it, against a_k of that
+// cycle:
+//   kOk             CRC good, counter a_k, the first such frame in cycle k: deliver
+//   kRepeated       CRC good, counter a_k, but a frame of cycle k was delivered already
+//                   (a duplicate or a replay): never acted on
+//   kLate           CRC good, the counter of one of the 7 cycles before (a_{k-1} .. a_{k-7}): a
+//                   frame that missed its cycle, never acted on
+//   kWrongSequence  CRC good, any other counter (8..14 cycles behind, i.e. ahead of the cycle,
+//                   which no correct sender is; 15; or the receiver has no SYNC counter)
+//   kWrongCrc, kWrongLength as for e2e_check
+// There is no kInitial: the SYNC orders every frame, so the first one after a start is delivered.
+//
+// Aliasing horizon: the counter repeats every 15 cycles, so a frame that arrives 15 n cycles
+// after the SYNC it answers carries the counter of the cycle it arrives in and is taken for
+// that cycle's frame. Only such a frame can alias; one 1..7 cycles late is always recognised
+// (and 8..14 rejected). The receiver takes only frames received after SYNC k for cycle k.
+// In lockstep a frame cannot be even one cycle late unless the SYNC producer gave up on its
+// cycle at the wall-clock deadline (the cycle cannot end without it: buslink/lockstep.hpp,
+// rule 3), and a controller answers only the newest SYNC it has (it drains the older ones), so
+// aliasing needs the controller stopped between its step and its send for 15 n SYNC deadlines
+// (at least 3 s at the default 200 ms) and then exactly 15 n cycles; such a frame was computed
+// from valid feedback of its own cycle, and the frame the controller sends for the cycle next
+// is counted as repeated. CAN delivers a node's frames in the order it sent them, so a late
+// frame never overtakes a newer one of the same sender.
+
+// a_k of the cycle whose SYNC carries `sync_counter` (1..240). 0 (a SYNC without counter) gives 0,
+// but a bound receiver with no SYNC counter accepts nothing (see e2e_check_bound).
+inline constexpr uint8_t bound_counter(uint8_t sync_counter) {
+  return static_cast<uint8_t>(sync_counter % kAliveCounterModulo);
+}
+// Cycles behind a_k still reported as kLate (beyond: kWrongSequence).
+inline constexpr uint8_t kBoundLateCycles = 7u;
+// True if a SYNC counter overflow (0x1019) keeps a_k continuous across its wrap: 15..240, a
+// multiple of 15.
+inline constexpr bool sync_overflow_binds(uint32_t overflow) {
+  return overflow >= kAliveCounterModulo && overflow <= 240u &&
+         overflow % kAliveCounterModulo == 0u;
+}
+
+// Sender side of a bound stream: writes `counter` (0..14; bound_counter(s_k)) into the low
+// nibble of byte 1 (the high nibble is kept) and the CRC. Returns false (frame untouched) if
+// len < 2, len > 8 or counter > 14.
+bool e2e_protect_counter(Frame& frame, uint8_t counter);
+
+// Opens the receiver's cycle with the counter of its SYNC: nothing of it delivered yet. A
+// receiver calls it when a new cycle begins (e2e_check_bound also opens one by itself when
+// called with another SYNC counter than the open cycle's; an explicit call is needed only when
+// the same counter can come back with nothing checked in between, 0x1019 cycles later).
+void e2e_open_cycle(E2ECheckerState& state, uint8_t sync_counter);
+
+// Checks one frame received in the cycle of SYNC counter `sync_counter` (1..240; 0: the SYNC had
+// no counter, no frame can be bound: every CRC-good frame is kWrongSequence). Outcomes above;
+// each is counted. The frame's `id` is not trusted (the configured Data ID enters the CRC).
+// `config.max_delta` is not used.
+E2EStatus e2e_check_bound(const E2ECheckerConfig& config, E2ECheckerState& state,
+                          const Frame& frame, uint8_t sync_counter);
 
 }  // namespace dservo::protocol

@@ -156,6 +156,9 @@ namespace dservo::protocol::sync {
 // SYNC: COB-ID 0x080. With the counter (CiA 301, 0x1019 synchronous counter overflow value
 // 2..240) the frame has DLC 1 and byte 0 counts 1..overflow, then restarts at 1. Lockstep uses
 // the counter as the cycle number modulo the overflow value. DLC 0 is a SYNC without counter.
+// The cyclic frames of the drive bus (TPDO1, RPDO1) are bound to their cycle by this counter
+// (e2e.hpp, "The cycle binding"): that needs the counter (a SYNC without one binds nothing) and
+// an overflow that is a multiple of 15 (e2e.hpp sync_overflow_binds; 240 is).
 inline constexpr uint8_t kMinOverflow = 2u;
 inline constexpr uint8_t kMaxOverflow = 240u;
 
@@ -163,6 +166,10 @@ struct Sync {
   bool has_counter = false;
   uint8_t counter = 0;  // 1..overflow when has_counter
 };
+// The counter a cycle's frames are bound to: 0 for a SYNC without counter (binds nothing).
+inline constexpr uint8_t binding_counter(const Sync& s) {
+  return s.has_counter ? s.counter : uint8_t{0};
+}
 // Encoding a counter of 0 or above 240 fails (returns false, frame untouched).
 bool encode_sync(const Sync& s, Frame& out);
 // False unless id 0x080 and len 0 (no counter) or len 1 with counter 1..240.

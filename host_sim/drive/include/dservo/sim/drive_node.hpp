@@ -12,10 +12,14 @@
 //  - Heartbeat producer (0x1017) and consumer of its controller (0x1016 sub 1): a lost
 //    controller heartbeat faults the drive and sends EMCY 0x8130.
 //  - CiA 402 state machine (`cia402::drive_step`) from the controlword of the last accepted
-//    RPDO1; the setpoint is accepted only if the E2E check delivers it and
-//    `setpoint_matches_mode(kind, 0x6060)` holds. A rejected frame is counted by reason and
-//    never acted on; an E2E failure is reported by EMCY 0x8200 (E2E status in byte 3), at
-//    most one per cycle.
+//    RPDO1. The cyclic frames are bound to their SYNC cycle (protocol/e2e.hpp, "The cycle
+//    binding"): TPDO1 of cycle k carries a_k = s_k mod 15, and an RPDO1 is taken in cycle k
+//    only with a_k, once (e2e_check_bound; a repeated or late one is counted and never acted
+//    on); its setpoint is used only if `setpoint_matches_mode(kind, 0x6060)` holds as well.
+//    Only an RPDO1 that passed the binding ends its controller's cycle (buslink rule 3), also
+//    outside NMT Operational, where its content is ignored. A rejected frame is counted by
+//    reason and never acted on; an E2E failure is reported by EMCY 0x8200 (E2E status in
+//    byte 3), at most one per cycle.
 //  - Output voltage v_c: non-zero only in Operation enabled, clamped to |0x2011| (which sets
 //    the internal-limit bit 11 of the statusword and bit 7 of TPDO1 byte 1).
 //  - TPDO1 each SYNC (position in encoder counts from the plant, velocity scaled to 1/64
@@ -26,8 +30,9 @@
 // now_us = cycle * period_us, so a lockstep run does not depend on the wall clock.
 //
 // Cycle contract (the bus process calls, per cycle k):
-//   on_sync(k, sensors)   at the SYNC of cycle k: EMCY (heartbeat lost), heartbeat, TPDO2
-//                         (if changed), then TPDO1 (sensors at t_k) as the burst's last frame
+//   on_sync(k, s_k, sensors)  at the SYNC of cycle k (counter s_k): EMCY (heartbeat lost),
+//                         heartbeat, TPDO2 (if changed), then TPDO1 (sensors at t_k, bound to
+//                         s_k) as the burst's last frame; the RPDO1 binding opens cycle k
 //   on_frame(f, k)        for every frame addressed to the drive, in bus order
 //   end_cycle(k)          when the cycle's commands are in: steps the CiA 402 machine with the
 //                         controlword of this cycle's command and returns the v_c to hold over
@@ -81,16 +86,16 @@ struct DriveSensors {
 
 /// Frames rejected by the drive, by reason; saturating counters.
 struct DriveRejects {
-  std::uint32_t e2e_initial = 0;         ///< first RPDO1 after (re)start: synchronises, not used
-  std::uint32_t e2e_repeated = 0;        ///< same alive counter (duplicate / replay)
-  std::uint32_t e2e_wrong_sequence = 0;  ///< counter jump > max_delta or 15
+  std::uint32_t e2e_repeated = 0;        ///< a second RPDO1 of the cycle (duplicate / replay)
+  std::uint32_t e2e_late = 0;            ///< the counter of one of the 7 cycles before
+  std::uint32_t e2e_wrong_sequence = 0;  ///< any other counter (ahead of the cycle, 15)
   std::uint32_t e2e_wrong_crc = 0;       ///< corruption or a frame for another Data ID
   std::uint32_t e2e_wrong_length = 0;    ///< DLC != 6
   std::uint32_t invalid_field = 0;       ///< setpoint kind 2..15 or setpoint 0x8000
   std::uint32_t mode_mismatch = 0;       ///< setpoint kind does not match 0x6060
   std::uint32_t not_operational = 0;     ///< RPDO1 while NMT is not Operational (ignored)
   std::uint32_t bad_service = 0;         ///< NMT/SDO/heartbeat frames that do not decode
-  std::uint32_t total() const;           ///< all but e2e_initial and not_operational
+  std::uint32_t total() const;           ///< all but not_operational
 };
 
 struct DriveCounters {
@@ -118,11 +123,13 @@ class DriveNode {
 
   /// SYNC of cycle `cycle`: heartbeat consumer (EMCY 0x8130) and producer, TPDO2 if the status
   /// changed, TPDO1 with the sensors last (TPDO1/TPDO2 in Operational only).
-  void on_sync(std::uint32_t cycle, const DriveSensors& sensors);
+  /// `sync_counter` (1..240): the counter of that SYNC, to which the cycle's TPDO1 and RPDO1 are
+  /// bound.
+  void on_sync(std::uint32_t cycle, std::uint8_t sync_counter, const DriveSensors& sensors);
 
   /// A frame from the bus during cycle `cycle` (every frame may be passed; frames not for this
   /// node are ignored without counting). Returns true if the frame ends its controller's cycle
-  /// (buslink::ends_controller_cycle: today any RPDO1 of this drive, accepted or not).
+  /// (buslink::ends_controller_cycle: an RPDO1 of this drive that passed the cycle binding).
   bool on_frame(const protocol::Frame& frame, std::uint32_t cycle);
 
   /// End of cycle `cycle`: state machine step with this cycle's controlword, stale handling,
@@ -158,7 +165,7 @@ class DriveNode {
   void reset_communication();
   void reset_application();
   void handle_nmt(const protocol::Frame& f);
-  bool handle_rpdo1(const protocol::Frame& f);  // true: accepted
+  bool handle_rpdo1(const protocol::Frame& f);  // true: passed the cycle binding
   void count_e2e_reject(protocol::E2EStatus s);
   void publish_status(bool force);
   double setpoint_to_voltage_V(const protocol::Command& c) const;
@@ -172,8 +179,9 @@ class DriveNode {
   protocol::nmt::HeartbeatProducerState hb_tx_{};
   protocol::nmt::HeartbeatConsumerState hb_rx_{};
   protocol::cia402::DriveState sm_{};
-  protocol::E2ESender tpdo1_tx_{}, tpdo2_tx_{};
-  protocol::E2ECheckerState rpdo_rx_{};
+  protocol::E2ESender tpdo2_tx_{};
+  protocol::E2ECheckerState rpdo_rx_{};  // bound to sync_counter_
+  std::uint8_t sync_counter_ = 0;        // s_k of the current cycle
 
   // This cycle's and the last accepted command.
   bool fresh_command_ = false;

@@ -12,7 +12,8 @@
 //                          drives' immediate answers (SDO)
 //   begin_cycle()          cycle k: the start of the cycle in bus order (rule 1), then the
 //                          answers to the frames held back from cycle k - 1 (rule 4)
-//   cycle_complete()       every driven joint's controller ended its cycle (rule 3)
+//   cycle_complete()       every driven joint's controller ended its cycle (rule 3: with an
+//                          RPDO1 of this cycle that passed the binding at its drive)
 //   end_cycle()            the drives step with this cycle's commands, the plant advances one
 //                          period: the drives' frames (EMCY) and one telemetry row per joint
 //   shut_down()            the drives leave the bus (power stage off, NMT Stopped heartbeat)
@@ -67,8 +68,9 @@ class SimCore {
   const Frames& on_frame(const protocol::Frame& f);
   const Frames& begin_cycle();
   bool cycle_complete() const { return router_.all_ended(); }
-  /// Drive k's controller ended its cycle (lockstep: its RPDO1 is in; real time: one came
-  /// since the last SYNC).
+  /// Drive k's controller ended its cycle: an RPDO1 of this cycle passed the binding at drive k
+  /// (lockstep: the cycle may end; real time: a command for the cycle came before the next
+  /// SYNC). Rejected, repeated and late frames never end it.
   bool cycle_ended(std::size_t k) const { return router_.cycle_ended(k); }
   const CycleEnd& end_cycle();
   const Frames& shut_down();
@@ -78,6 +80,8 @@ class SimCore {
   bool controllers_seen() const;
 
   std::uint64_t cycle() const { return cycle_; }  ///< the current (or next) cycle
+  /// The counter of the current cycle's SYNC (1..240; 0 before the first cycle).
+  std::uint8_t sync_counter() const { return sync_counter_; }
   std::size_t drive_count() const { return drives_.size(); }
   const DriveNode& drive(std::size_t k) const { return drives_[k]; }
   int joint(std::size_t k) const { return joints_[k]; }
