@@ -14,6 +14,7 @@
 #include "dservo/hal/bus_factory.h"
 #include "dservo/sim/bus_run.hpp"
 #include "dservo/sim/model.hpp"
+#include "dservo/sim/sim_fault.hpp"
 
 namespace dservo::sim::cli {
 namespace {
@@ -29,6 +30,7 @@ struct RunArgs {
   double bitrate_bps = 1e6;
   int hold_stale_cycles = 1;
   int rpdo_timeout_cycles = 20;
+  std::vector<std::string> faults;  // --inject-fault, repeatable
 };
 
 void check_range(const char* flag, double v, double lo, double hi, const char* unit) {
@@ -151,6 +153,16 @@ int run(const RunArgs& a) {
   c.bitrate_bps = static_cast<std::uint32_t>(a.bitrate_bps);
   c.hold_stale_cycles = static_cast<std::uint32_t>(a.hold_stale_cycles);
   c.rpdo_timeout_cycles = static_cast<std::uint32_t>(a.rpdo_timeout_cycles);
+  for (const std::string& text : a.faults) {
+    SimFault f;
+    std::string why;
+    if (!parse_sim_fault(text, f, why)) throw UsageError("--inject-fault " + why);
+    if (std::find(c.joints.begin(), c.joints.end(), f.joint) == c.joints.end()) {
+      throw UsageError(
+          fmt::format("--inject-fault '{}': joint {} is not in --joints", text, f.joint));
+    }
+    c.faults.push_back(f);
+  }
   c.telemetry_path = a.telemetry;
   c.summary_path = a.summary;
   c.candump_path = a.candump;
@@ -194,6 +206,11 @@ Runner add_run_command(CLI::App& app) {
   sub->add_option("--rpdo-timeout-cycles", a->rpdo_timeout_cycles,
                   "Stale cycles in Operation enabled before the drive faults (EMCY 0x8250)")
       ->capture_default_str();
+  sub->add_option("--inject-fault", a->faults,
+                  "A fault of a drive or the plant at a cycle (repeatable): "
+                  "frozen_encoder:joint=J,cycle=C,cycles=N | jump_encoder:joint=J,cycle=C,rad=X | "
+                  "stall:joint=J,cycle=C | drive_fault:joint=J,cycle=C,code=E | "
+                  "drive_reset:joint=J,cycle=C");
   return [a]() { return run(*a); };
 }
 

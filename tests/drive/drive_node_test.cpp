@@ -257,6 +257,40 @@ TEST_F(Fixture, EnableSequenceByControlwordAndVoltageOnlyWhenEnabled) {
   EXPECT_EQ(drive.state(), c4::State::kSwitchedOn);
 }
 
+TEST_F(Fixture, OperationCriticalObjectsAreNotWritableInOperationEnabled) {
+  // Objects that scale or supervise the motion are written at standstill only: in Operation
+  // enabled each write is refused with 0x08000022 (counted), the value stays; a live value
+  // (0x6040 is kRww: RPDO only) and reads are unaffected. Disabled again, the writes pass.
+  m.bring_up(1000);
+  EXPECT_NEAR(m.step(1500), 1.5, 1e-6);
+  struct W {
+    std::uint16_t index;
+    std::uint8_t sub, size;
+    std::uint32_t value;
+  };
+  const W writes[] = {{0x2012, 0, 4, 2000}, {0x2011, 0, 2, 100},
+                      {0x6060, 0, 1, 10},   {0x1016, 1, 4, (0x41u << 16) | 500u},
+                      {0x1019, 0, 1, 120},  {0x608F, 1, 4, 1024},
+                      {0x6076, 0, 4, 2000}};
+  std::uint32_t refused = 0;
+  for (const W& w : writes) {
+    const std::uint32_t before = m.read(w.index, w.sub).data;
+    const dp::sdo::Message r = m.write(w.index, w.sub, w.size, w.value);
+    EXPECT_EQ(r.kind, dp::sdo::Kind::kAbort) << std::hex << w.index;
+    EXPECT_EQ(r.data, dp::sdo::abort_code::kDeviceState) << std::hex << w.index;
+    EXPECT_EQ(m.read(w.index, w.sub).data, before) << std::hex << w.index;
+    ++refused;
+  }
+  EXPECT_EQ(drive.counters().sdo_refused_in_motion, refused);
+  EXPECT_NEAR(m.step(1500), 1.5, 1e-6) << "the voltage scaling did not change";
+  m.cw = c4::cw::kCmdDisableOperation;
+  m.step(0, false);
+  ASSERT_EQ(drive.state(), c4::State::kSwitchedOn);
+  EXPECT_EQ(m.write(0x2012, 0, 4, 2000).kind, dp::sdo::Kind::kDownloadResponse);
+  EXPECT_EQ(m.read(0x2012, 0).data, 2000u);
+  EXPECT_EQ(drive.counters().sdo_refused_in_motion, refused);
+}
+
 TEST(DriveNodeE2E, CorruptedRepeatedAndLateCommandsAreCountedAndNotActedOn) {
   DriveNode drive(config(/*hold_stale=*/0));
   Master m{drive};
@@ -396,8 +430,9 @@ TEST_F(Fixture, ModeMismatchRejectsTheWholeFrame) {
 }
 
 TEST_F(Fixture, VoltageIsClampedToTheLimitAndSetsTheInternalLimitBit) {
-  m.bring_up();
+  // The limit is written at standstill (in Operation enabled it is refused: 0x08000022).
   EXPECT_EQ(m.write(0x2011, 0, 2, 2000).kind, dp::sdo::Kind::kDownloadResponse);  // 2 V
+  m.bring_up();
   EXPECT_NEAR(m.step(5000), 2.0, 1e-9);
   EXPECT_NEAR(m.step(-5000), -2.0, 1e-9);
   EXPECT_TRUE(drive.voltage_limited());

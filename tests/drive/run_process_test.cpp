@@ -217,6 +217,9 @@ TEST_F(SimRun, BadInputExitsTwoNamingTheFlag) {
       {{"--joints", "1", "--period-s", "0.0000015"}, "--period-s"},
       {{"--joints", "1", "--payload-change", "x"}, "--payload-change = 'x'"},
       {{"--joints", "1", "--payload-change", "5:1"}, "--payload-change time = 5"},
+      {{"--joints", "1", "--inject-fault", "stall:joint=1"}, "--inject-fault 'stall:joint=1'"},
+      {{"--joints", "1", "--inject-fault", "stall:joint=2,cycle=5"},
+       "--inject-fault 'stall:joint=2,cycle=5': joint 2 is not in --joints"},
   };
   int i = 0;
   for (const Case& c : cases) {

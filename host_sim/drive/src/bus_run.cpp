@@ -42,6 +42,7 @@ SimCoreConfig core_config(const RunConfig& c) {
   s.hold_stale_cycles = c.hold_stale_cycles;
   s.rpdo_timeout_cycles = c.rpdo_timeout_cycles;
   s.hold_back = c.mode == RunMode::kLockstep;
+  s.faults = c.faults;
   return s;
 }
 

@@ -299,7 +299,12 @@ bool DriveNode::on_frame(const dp::Frame& f, std::uint32_t cycle) {
     if (!nmt::sdo_allowed(nmt_.state)) return false;
     sat_increment(counters_.sdo_requests);
     dp::Frame resp;
-    if (dp::sdo::serve(node_id_, od_, f, resp)) {
+    if (dp::sdo::serve(node_id_, od_, sdo_device_state(), f, resp)) {
+      dp::sdo::Message m;
+      if (dp::sdo::decode_response(node_id_, resp, m) == dp::sdo::DecodeStatus::kOk &&
+          m.kind == dp::sdo::Kind::kAbort && m.data == dp::sdo::abort_code::kDeviceState) {
+        sat_increment(counters_.sdo_refused_in_motion);
+      }
       push(resp);
     } else {
       sat_increment(counters_.rejected.bad_service);
@@ -317,6 +322,15 @@ bool DriveNode::on_frame(const dp::Frame& f, std::uint32_t cycle) {
     nmt::heartbeat_consumer_receive(cfg, hb_rx_, hb, now_us);
   }
   return false;
+}
+
+dp::od::DeviceState DriveNode::sdo_device_state() const {
+  // Power stage on (Operation enabled, Quick stop active, Fault reaction active): motion. The
+  // objects that scale or supervise it (od table: writable at standstill only) are refused
+  // with 0x08000022, so nothing changes under a moving joint.
+  if (dp::cia402::power_stage_enabled(sm_.state)) return dp::od::DeviceState::kMotion;
+  return nmt_.state == nmt::NodeState::kOperational ? dp::od::DeviceState::kOperational
+                                                    : dp::od::DeviceState::kPreOperational;
 }
 
 double DriveNode::setpoint_to_voltage_V(const dp::Command& c) const {

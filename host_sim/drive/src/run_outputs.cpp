@@ -68,6 +68,7 @@ std::string summary_json(const RunSummary& s) {
         {"voltage_clamped_cycles", j.drive.voltage_clamped_cycles},
         {"emcy_sent", j.drive.emcy_sent},
         {"sdo_requests", j.drive.sdo_requests},
+        {"sdo_refused_in_motion", j.drive.sdo_refused_in_motion},
         {"nmt_commands", j.drive.nmt_commands},
         {"final_drive_state", j.final_state},
     });

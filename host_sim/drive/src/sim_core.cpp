@@ -1,6 +1,8 @@
 #include "dservo/sim/sim_core.hpp"
 
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 #include "dservo/buslink/lockstep.hpp"
 #include "dservo/protocol/nmt.hpp"
@@ -28,6 +30,20 @@ SimCore::SimCore(const SimCoreConfig& c)
   const JointVector q0 = c.initial_q_rad ? *c.initial_q_rad : JointVector::Zero(n);
   plant_.reset(q0, JointVector::Zero(n));
   v_c_V_ = JointVector::Zero(n);
+
+  for (const SimFault& f : c.faults) {
+    std::size_t k = joints_.size();
+    for (std::size_t d = 0; d < joints_.size(); ++d) {
+      if (joints_[d] == f.joint) k = d;
+    }
+    if (k == joints_.size()) {
+      throw std::invalid_argument("injected fault " + describe(f) + ": joint " +
+                                  std::to_string(f.joint) + " is not a driven joint");
+    }
+    faults_.push_back(f);
+    fault_drive_.push_back(k);
+  }
+  last_counts_.assign(joints_.size(), 0);
 
   const auto period_us = static_cast<std::uint32_t>(std::llround(period_s_ * 1e6));
   for (int j : joints_) {
@@ -108,11 +124,13 @@ const SimCore::Frames& SimCore::begin_cycle() {
   // order of rule 1.
   // The SYNC counter s_k first: the cycle's TPDO1 and RPDO1 are bound to it.
   sync_counter_ = dp::sync::next_counter(sync_counter_, dp::sync::kMaxOverflow);
+  start_faults();
   const Measurement& m = plant_.measure();
   std::array<buslink::DriveBurst, kMaxJoints> bursts{};
   for (std::size_t k = 0; k < drives_.size(); ++k) {
     const auto i = static_cast<Eigen::Index>(joints_[k] - 1);
-    const DriveSensors sensors{m.encoder_counts[i], m.motor_velocity_rad_s[i], m.current_A[i]};
+    const DriveSensors sensors{reported_counts(k, m.encoder_counts[i]), m.motor_velocity_rad_s[i],
+                               m.current_A[i]};
     drives_[k].on_sync(cycle32(), sync_counter_, sensors);
     router_.open_cycle(k);
     bursts[k] = {drives_[k].outputs(), drives_[k].output_count()};
@@ -133,6 +151,52 @@ const SimCore::Frames& SimCore::begin_cycle() {
     }
   }
   return out_;
+}
+
+void SimCore::start_faults() {
+  for (std::size_t n = 0; n < faults_.size(); ++n) {
+    const SimFault& f = faults_[n];
+    if (f.cycle != cycle_) continue;
+    DriveNode& d = drives_[fault_drive_[n]];
+    switch (f.kind) {
+      case SimFaultKind::kStall:
+        // Blocked mechanically: the joint keeps its angle from now on (the plant's held-joint
+        // model), the motor draws its stall current.
+        plant_.set_locked_joints(plant_.locked_joints() |
+                                 (1u << static_cast<unsigned>(f.joint - 1)));
+        break;
+      case SimFaultKind::kDriveFault:
+        d.inject_fault(f.error_code);  // its EMCY goes out before this SYNC (rule 1)
+        break;
+      case SimFaultKind::kDriveReset:
+        d.boot();  // its boot-up goes out before this SYNC; Pre-operational: no PDOs
+        break;
+      case SimFaultKind::kFrozenEncoder:
+      case SimFaultKind::kJumpEncoder:
+        break;  // in reported_counts
+    }
+  }
+}
+
+std::int64_t SimCore::reported_counts(std::size_t k, std::int64_t true_counts) {
+  std::int64_t c = true_counts;
+  bool frozen = false;
+  for (std::size_t n = 0; n < faults_.size(); ++n) {
+    if (fault_drive_[n] != k) continue;
+    const SimFault& f = faults_[n];
+    if (f.kind == SimFaultKind::kJumpEncoder && cycle_ >= f.cycle) {
+      const Drive& d = plant_.model().joints[static_cast<std::size_t>(f.joint - 1)].drive;
+      c += std::llround(f.jump_rad * d.gear_ratio * static_cast<double>(d.encoder_cpr) /
+                        6.283185307179586);
+    }
+    if (f.kind == SimFaultKind::kFrozenEncoder && cycle_ >= f.cycle &&
+        cycle_ - f.cycle < f.cycles && cycle_ > 0) {
+      frozen = true;
+    }
+  }
+  if (frozen) c = last_counts_[k];  // the count of the cycle before the window
+  last_counts_[k] = c;
+  return c;
 }
 
 const SimCore::CycleEnd& SimCore::end_cycle() {

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "dservo/sim/model.hpp"
+#include "dservo/sim/sim_fault.hpp"
 #include "dservo/sim/types.hpp"
 
 namespace dservo::sim {
@@ -35,6 +36,7 @@ struct RunConfig {
   std::uint32_t bitrate_bps = 1'000'000;  ///< for the computed bus load (classic CAN)
   std::uint32_t hold_stale_cycles = 1;    ///< DriveNodeConfig (see drive_node.hpp)
   std::uint32_t rpdo_timeout_cycles = 20;
+  std::vector<SimFault> faults;  ///< injected faults (sim_fault.hpp), on driven joints only
 };
 
 /// Thrown by run_on_bus during set-up for problems of the environment (bus cannot be opened,

@@ -105,6 +105,9 @@ struct DriveCounters {
   std::uint32_t faults = 0;        ///< transitions into Fault reaction active
   std::uint32_t emcy_sent = 0;
   std::uint32_t sdo_requests = 0;
+  /// SDO writes refused with 0x08000022: an object writable at standstill only (a scaling, a
+  /// limit, a period, a heartbeat) while the power stage is on.
+  std::uint32_t sdo_refused_in_motion = 0;
   std::uint32_t nmt_commands = 0;
   std::uint32_t heartbeat_timeouts = 0;
   std::uint32_t voltage_clamped_cycles = 0;
@@ -140,6 +143,10 @@ class DriveNode {
   /// heartbeat with state 0x04 (so the controller can tell the end from a lost drive).
   void shut_down();
 
+  /// An internal fault of the drive (fault injection): EMCY `error_code` now (in the outputs),
+  /// CiA 402 Fault reaction active at the next end_cycle, then Fault with 0x603F = the code.
+  void inject_fault(std::uint16_t error_code) { raise_fault(error_code, 0); }
+
   const protocol::Frame* outputs() const { return out_.data(); }
   std::size_t output_count() const { return out_count_; }
   void clear_outputs() { out_count_ = 0; }
@@ -169,6 +176,7 @@ class DriveNode {
   void count_e2e_reject(protocol::E2EStatus s);
   void publish_status(bool force);
   double setpoint_to_voltage_V(const protocol::Command& c) const;
+  protocol::od::DeviceState sdo_device_state() const;  // for the SDO server's state rules
 
   DriveNodeConfig config_;
   std::uint8_t node_id_;

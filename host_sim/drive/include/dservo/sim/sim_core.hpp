@@ -32,6 +32,7 @@
 #include "dservo/sim/plant.hpp"
 #include "dservo/sim/router.hpp"
 #include "dservo/sim/run_outputs.hpp"
+#include "dservo/sim/sim_fault.hpp"
 #include "dservo/sim/types.hpp"
 
 namespace dservo::sim {
@@ -47,6 +48,8 @@ struct SimCoreConfig {
   /// Lockstep: a controller's frames after its cycle ended wait for the next cycle (rule 4).
   /// Real time: every frame is handed on as it comes.
   bool hold_back = true;
+  /// Injected faults (sim_fault.hpp); each joint must be a driven one (std::invalid_argument).
+  std::vector<SimFault> faults;
 };
 
 class SimCore {
@@ -96,6 +99,10 @@ class SimCore {
   const Frames& each_drive(F&& f);
   void deliver(std::size_t k, const protocol::Frame& f);
   void deliver_or_hold(std::size_t k, const protocol::Frame& f);
+  // The injected faults that start at the current cycle's SYNC (stall, drive fault, reset).
+  void start_faults();
+  // The encoder count drive k reports this cycle: the plant's, or as an injected fault has it.
+  std::int64_t reported_counts(std::size_t k, std::int64_t true_counts);
 
   double period_s_;
   std::vector<int> joints_;
@@ -111,6 +118,9 @@ class SimCore {
   std::uint64_t cycle_ = 0;
   std::uint8_t sync_counter_ = 0;
   bool in_cycles_ = false;  // the first cycle has begun
+  std::vector<SimFault> faults_;
+  std::vector<std::size_t> fault_drive_;   // faults_[i] acts on drives_[fault_drive_[i]]
+  std::vector<std::int64_t> last_counts_;  // per drive: the count reported last cycle
 };
 
 }  // namespace dservo::sim
