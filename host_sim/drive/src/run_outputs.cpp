@@ -52,6 +52,7 @@ std::string summary_json(const RunSummary& s) {
         {"late_commands", j.late_commands},
         {"frames_rejected",
          {{"e2e_repeated", r.e2e_repeated},
+          {"e2e_late", r.e2e_late},
           {"e2e_wrong_sequence", r.e2e_wrong_sequence},
           {"e2e_wrong_crc", r.e2e_wrong_crc},
           {"e2e_wrong_length", r.e2e_wrong_length},
@@ -59,7 +60,6 @@ std::string summary_json(const RunSummary& s) {
           {"mode_mismatch", r.mode_mismatch},
           {"bad_service", r.bad_service},
           {"total", r.total()},
-          {"e2e_initial", r.e2e_initial},
           {"not_operational", r.not_operational}}},
         {"drive_faults", j.drive.faults},
         {"commands_accepted", j.drive.commands_accepted},
@@ -68,6 +68,7 @@ std::string summary_json(const RunSummary& s) {
         {"voltage_clamped_cycles", j.drive.voltage_clamped_cycles},
         {"emcy_sent", j.drive.emcy_sent},
         {"sdo_requests", j.drive.sdo_requests},
+        {"sdo_refused_in_motion", j.drive.sdo_refused_in_motion},
         {"nmt_commands", j.drive.nmt_commands},
         {"final_drive_state", j.final_state},
     });
