@@ -25,12 +25,16 @@ function(dservo_add_test name label)
                        DISCOVERY_TIMEOUT 60)
 endfunction()
 
-set(DSERVO_TEST_DIRS "support;control;trajectory;tools;closed_loop;e2e;sim;protocol;buslink;hal;joint;integration;drive;vm;bench;fuzz"
+set(DSERVO_TEST_DIRS "support;control;trajectory;tools;closed_loop;e2e;faults;sim;protocol;buslink;hal;joint;integration;drive;vm;bench;fuzz"
     CACHE STRING "Test folders to build (all by default)")
 # buslink's tests go with the protocol's (a build folder configured before they existed keeps
 # its cached list).
 if("protocol" IN_LIST DSERVO_TEST_DIRS AND NOT "buslink" IN_LIST DSERVO_TEST_DIRS)
   list(APPEND DSERVO_TEST_DIRS buslink)
+endif()
+# The fault tier goes with the end-to-end tests (the same for a cached list).
+if("e2e" IN_LIST DSERVO_TEST_DIRS AND NOT "faults" IN_LIST DSERVO_TEST_DIRS)
+  list(APPEND DSERVO_TEST_DIRS faults)
 endif()
 foreach(dir ${DSERVO_TEST_DIRS})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)

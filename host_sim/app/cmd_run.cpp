@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 #include <memory>
 #include <string>
@@ -14,9 +15,14 @@
 #include "dservo/hal/bus_factory.h"
 #include "dservo/sim/bus_run.hpp"
 #include "dservo/sim/model.hpp"
+#include "dservo/sim/run_outputs.hpp"
 
 namespace dservo::sim::cli {
 namespace {
+
+// Exit status of a run whose cycles all ran but a joint's drive faulted, missed cycles or
+// commands, or ended disabled (0 every joint clean, 1 the run failed, 2 bad input).
+constexpr int kJointProblems = 3;
 
 struct RunArgs {
   std::string model, bus, mode = "lockstep", payload_change, telemetry, summary, candump;
@@ -154,7 +160,13 @@ int run(const RunArgs& a) {
   c.telemetry_path = a.telemetry;
   c.summary_path = a.summary;
   c.candump_path = a.candump;
-  return run_on_bus(c);
+  RunSummary summary;
+  const int rc = run_on_bus(c, &summary);
+  if (rc != 0) return rc;
+  // Every cycle ran: a joint whose drive faulted, lagged or ended disabled makes it 3.
+  const std::vector<std::string> problems = joint_problems(summary);
+  for (const std::string& p : problems) std::fprintf(stderr, "dservo-sim run: %s\n", p.c_str());
+  return problems.empty() ? 0 : kJointProblems;
 }
 
 }  // namespace

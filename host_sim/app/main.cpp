@@ -2,7 +2,8 @@
 //   dservo-sim dynamics --model FILE --q ... --qd ... --qdd ... [--json] [--rotors]
 //   dservo-sim drives   --model FILE [--json] [--grid N]
 //   dservo-sim run      --model FILE --bus SPEC --joints 1,2 --duration-s S [...]
-// Exit status: 0 success, 2 bad input (command line or model file), 1 anything else.
+// Exit status: 0 success, 2 bad input (command line or model file), 3 `run` ran every cycle but a
+// joint's drive faulted, lagged or ended disabled (run_outputs.hpp, joint_problems), 1 anything else.
 #include <CLI/CLI.hpp>
 #include <exception>
 #include <iostream>

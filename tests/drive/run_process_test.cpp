@@ -90,12 +90,17 @@ class SimRun : public ::testing::Test {
     return spawn({STANDIN_CONTROLLER_EXE, "--bus", bus(), "--joint", "1", "--target-rad", kTarget},
                  path(tag, ".ctl"));
   }
-  // Simulator and controller to the end; both must exit 0.
-  void run_pair(const std::string& tag, const std::string& mode, const std::string& duration_s) {
+  // Simulator and controller to the end; the controller must exit 0, the simulator with
+  // `sim_status` (< 0: returned, for the caller to judge).
+  int run_pair(const std::string& tag, const std::string& mode, const std::string& duration_s, int sim_status = 0) {
     Child s = sim(tag, mode, duration_s);
     Child c = controller(tag);
-    EXPECT_EQ(wait_exit(s), 0) << slurp(s.out_path);
+    const int st = wait_exit(s);
+    if (sim_status >= 0) {
+      EXPECT_EQ(st, sim_status) << slurp(s.out_path);
+    }
     EXPECT_EQ(wait_exit(c), 0) << slurp(c.out_path);
+    return st;
   }
   nlohmann::json summary(const std::string& tag) {
     return nlohmann::json::parse(slurp(path(tag, ".json")));
@@ -168,17 +173,41 @@ TEST_F(SimRun, TwoLockstepRunsGiveByteIdenticalTelemetry) {
   EXPECT_TRUE(a == b) << "telemetry differs between two identical lockstep runs";
 }
 
+// Cycles of a candump log between one SYNC and the next (and after the last) in which no
+// frame with `id` came: the log's own count of late commands.
+long cycles_without(const std::vector<std::string>& log, const std::string& id) {
+  long late = 0, syncs = 0;
+  bool seen = true;
+  for (const std::string& l : log) {
+    if (l.find(" 080#") != std::string::npos) {
+      if (syncs++ > 0 && !seen) ++late;
+      seen = false;
+    } else if (l.find(" " + id + "#") != std::string::npos) {
+      seen = true;
+    }
+  }
+  return late + (syncs > 0 && !seen ? 1 : 0);
+}
+
+// Real time on a shared machine: some cycles get no command in time. The simulator counts
+// them (late_commands), at least the cycles the bus log shows without any command, and the
+// run then exits 3 (a joint lagged), 0 only when there were none.
 TEST_F(SimRun, RealTimeRunReportsLateCommandsAndReachesTheTarget) {
-  run_pair("rt", "realtime", "2");
+  const int status = run_pair("rt", "realtime", "2", -1);
   const auto js = summary("rt");
   EXPECT_EQ(js["mode"], "realtime");
   EXPECT_EQ(js["cycles"], 2000);
   const auto& j1 = js["joints"][0];
-  EXPECT_TRUE(j1.contains("late_commands"));
-  EXPECT_TRUE(js.contains("deadline_misses"));
-  std::printf("realtime 2 s: late commands %d, sim deadline misses %d, wall %.3f s\n",
-              j1["late_commands"].get<int>(), js["deadline_misses"].get<int>(),
-              js["wall_time_s"].get<double>());
+  const long late = j1["late_commands"].get<long>();
+  // Every cycle in which no RPDO1 (0x201) came at all is late; so is one whose only RPDO1 was
+  // an earlier cycle's (the drive's E2E check rejects its counter), which the log cannot tell.
+  const long without = cycles_without(lines_of(slurp(path("rt", ".log"))), "201");
+  EXPECT_GE(late, without);
+  EXPECT_LE(late, 2000);
+  EXPECT_EQ(status, late > 0 ? 3 : 0) << late << " late commands";
+  EXPECT_GE(js["deadline_misses"].get<long>(), 0);
+  std::printf("realtime 2 s: late commands %ld (%ld cycles without any RPDO1 on the bus), sim deadline misses %d, wall %.3f s\n",
+              late, without, js["deadline_misses"].get<int>(), js["wall_time_s"].get<double>());
   EXPECT_NEAR(final_q(slurp(path("rt", ".csv"))), -1.0, 0.05);
 }
 

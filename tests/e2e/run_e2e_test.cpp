@@ -8,12 +8,14 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -117,14 +119,39 @@ TEST(EndToEnd, TextbookCaseBFeedforwardCutsTheErrorTenfold) {
   }
 }
 
-// A 5 kg payload gripped in mid-move: the loops keep the error within the same bound, and
-// the payload is real (the plant's motors carry more current).
+// Mean |motor current| of `joint` over t > t0_s, from a run's telemetry.csv (the plant's).
+double mean_abs_current_after(const fs::path& csv, int joint, double t0_s) {
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);  // cycle,t_s,joint,q_d_rad,q_rad,e_rad,v_c_V,v_a_V,current_A,d_Nm
+  double sum = 0;
+  long n = 0;
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream ls(line);
+    for (std::string x; std::getline(ls, x, ',');) f.push_back(x);
+    if (f.size() < 9 || std::stoi(f[2]) != joint || std::stod(f[1]) <= t0_s) continue;
+    sum += std::fabs(std::stod(f[8]));
+    ++n;
+  }
+  return n > 0 ? sum / static_cast<double>(n) : 0.0;
+}
+
+// A 5 kg payload gripped in mid-move (t = 1 s): the loops keep the error within the same
+// bound, and the payload is real: after 1 s the plant's shoulder and elbow motors carry far
+// more current than in the same run without it (measured 2026-12-15, 2-core x86-64 host:
+// 1.80x and 2.56x), so the bound is met with the load, not without it.
 TEST(EndToEnd, PayloadChangeInMidMoveStaysWithinTheBound) {
-  const fs::path d = out_dir("payload");
+  const fs::path d = out_dir("payload"), clean = out_dir("payload-clean");
   const nlohmann::json j = run_json("puma560-scheme3-payload.yaml", d);
-  ASSERT_TRUE(j.contains("joints"));
-  for (const auto& x : j["joints"])
-    EXPECT_LT(x["max_abs_error_rad"].get<double>(), 2e-3) << x.dump();
+  const nlohmann::json c = run_json("puma560-scheme3-ff.yaml", clean);
+  ASSERT_TRUE(j.contains("joints") && c.contains("joints"));
+  for (const auto& x : j["joints"]) EXPECT_LT(x["max_abs_error_rad"].get<double>(), 2e-3) << x.dump();
+  for (int joint : {2, 3}) {
+    const double loaded = mean_abs_current_after(d / "telemetry.csv", joint, 1.0);
+    const double unloaded = mean_abs_current_after(clean / "telemetry.csv", joint, 1.0);
+    EXPECT_GT(loaded, 1.5 * unloaded) << "joint " << joint << ": " << loaded << " A with the payload, " << unloaded << " A without";
+  }
 }
 
 // As the README's main command runs it: from some folder, with the default output folder
@@ -179,6 +206,30 @@ TEST(EndToEnd, InterruptLeavesNoOrphans) {
   for (int i = 0; i < 100 && processes_mentioning(name) > 0; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   EXPECT_EQ(processes_mentioning(name), 0);
+}
+
+// A scenario's expect: turns the fault it names into the run's outcome only in its window: the
+// same velocity-limit fault (tests/faults/scenarios, first cycle about 604) is exit 0 when
+// expected in [600, 610], exit 3 when expected in [100, 200] or not at all.
+TEST(EndToEnd, AnExpectedFaultCountsOnlyInItsWindow) {
+  const std::string src = std::string(DSERVO_SOURCE_DIR) + "/tests/faults/scenarios/velocity-limit-expected.yaml";
+  std::string text = slurp(src);
+  const auto at = text.find("cycle: [600, 610]");
+  ASSERT_NE(at, std::string::npos);
+  const fs::path dir = out_dir("expect-window");
+  fs::create_directories(dir);
+  std::string model_line = "model: " + std::string(DSERVO_SOURCE_DIR) + "/host_sim/models/puma560.yaml";
+  const auto m = text.find("model: ");
+  text.replace(m, text.find('\n', m) - m, model_line);
+  const fs::path wrong = dir / "wrong.yaml";
+  std::ofstream(wrong) << std::string(text).replace(text.find("cycle: [600, 610]"), 17, "cycle: [100, 200]");
+  Result r = run("run " + wrong.string() + " --no-plot --quiet --out " + (dir / "wrong").string());
+  EXPECT_EQ(r.status, 3) << r.out;
+  EXPECT_NE(r.out.find("joint 2: fault velocity_limit at cycle"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("expected in cycles [100, 200]"), std::string::npos) << r.out;
+  r = run("run " + src + " --no-plot --quiet --out " + (dir / "right").string());
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("the outcome the scenario expects: joint 2: velocity_limit at cycle"), std::string::npos) << r.out;
 }
 
 }  // namespace

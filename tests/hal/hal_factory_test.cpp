@@ -1,5 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
+#include <string>
+
 #include "dservo/hal/bus_factory.h"
 #include "dservo/hal/realtime.h"
 
@@ -73,7 +77,28 @@ TEST(BusFactory, ProbesAnswerWithoutSideEffects) {
   EXPECT_TRUE(interface_exists("lo"));
   EXPECT_FALSE(interface_exists("no-such-if0"));
   EXPECT_FALSE(interface_exists(""));
-  (void)kernel_has_can();  // either answer is fine; it must not crash or leak
+}
+
+// Open file descriptors of this process.
+std::size_t open_fds() {
+  std::size_t n = 0;
+  for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator("/proc/self/fd")) ++n;
+  return n;
+}
+
+// kernel_has_can() against the kernel's own word: once a CAN socket was asked for, the CAN_RAW
+// protocol is listed in /proc/net/protocols exactly when the kernel has CAN (socket() loads
+// the module where it can); the answer is the same every time and leaves no descriptor open.
+TEST(BusFactory, KernelHasCanAgreesWithTheKernelsProtocolList) {
+  const std::size_t fds = open_fds();
+  const bool has = kernel_has_can();
+  EXPECT_EQ(kernel_has_can(), has);
+  EXPECT_EQ(open_fds(), fds);
+  std::ifstream in("/proc/net/protocols");
+  ASSERT_TRUE(in) << "no /proc/net/protocols";
+  bool listed = false;
+  for (std::string line; std::getline(in, line);) listed |= line.rfind("CAN_RAW ", 0) == 0;
+  EXPECT_EQ(has, listed) << "kernel_has_can() = " << has << ", /proc/net/protocols lists CAN_RAW: " << listed;
 }
 
 TEST(Realtime, NothingRequestedIsOkAndOutOfRangePriorityIsExplained) {

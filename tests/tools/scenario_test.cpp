@@ -128,5 +128,62 @@ TEST(ScenarioReader, ShippedScenariosLoad) {
   }
 }
 
+TEST(ScenarioReader, FaultScenariosLoad) {
+  for (const auto& f : std::filesystem::directory_iterator(std::string(DSERVO_SOURCE_DIR) + "/tests/faults/scenarios")) {
+    EXPECT_NO_THROW((void)load_scenario(f.path().string())) << f.path();
+  }
+}
+
+// The simulator's injections become its options, the fields joined by ':' in their order.
+TEST(ScenarioReader, SimulatorFaultsBecomeItsOptions) {
+  const Scenario s = parse_scenario(std::string(kGood) + "faults:\n  frozen_encoder: {joint: 1, cycle: 800, cycles: 200}\n"
+                                                         "  drive_fault: [{joint: 1, cycle: 10, error_code: 0x2310}]\n", kFile);
+  ASSERT_EQ(s.sim_faults.size(), 2u);
+  EXPECT_EQ(s.sim_faults[0].option, "--frozen-encoder");
+  EXPECT_EQ(s.sim_faults[0].value, "1:800:200");
+  EXPECT_EQ(s.sim_faults[1].option, "--drive-fault");
+  EXPECT_EQ(s.sim_faults[1].value, "1:10:8976");
+  // A cycle beyond the run (1 s at 1 ms: cycles 0..999), a joint the scenario does not drive,
+  // an unknown injection: each refused with its line and field.
+  std::string e = error_of(std::string(kGood) + "faults:\n  stall: {joint: 1, cycle: 1000}\n");
+  EXPECT_NE(e.find(kFile + ":11: faults.stall.cycle: = 1000: allowed [0, 999]"), std::string::npos) << e;
+  e = error_of(std::string(kGood) + "faults:\n  stall: {joint: 2, cycle: 10}\n");
+  EXPECT_NE(e.find("faults.stall.joint: = 2: not a driven joint"), std::string::npos) << e;
+  e = error_of(std::string(kGood) + "faults:\n  melt: {joint: 1}\n");
+  EXPECT_NE(e.find(kFile + ":11: faults.melt: unknown key"), std::string::npos) << e;
+}
+
+// A bus fault by frame name becomes the broker's rule, and the broker's reader checks it.
+TEST(ScenarioReader, BusFaultsBecomeTheBrokersRules) {
+  const Scenario s = parse_scenario(std::string(kGood) + "bus_faults:\n  - {kind: duplicate, rate: 0.01, frame: rpdo1}\n"
+                                                         "  - {kind: delay, rate: 0.1, frame: tpdo1, joint: 1, us: 300}\n"
+                                                         "  - {kind: drop, rate: 0.5, frame: sync}\n"
+                                                         "bus_fault_seed: 7\n", kFile);
+  ASSERT_EQ(s.bus_faults.size(), 3u);
+  EXPECT_EQ(s.bus_faults[0].rule, "duplicate:rate=0.01,id=0x200,mask=0x7F8");
+  EXPECT_EQ(s.bus_faults[1].rule, "delay:rate=0.10000000000000001,id=0x181,mask=0x7FF,us=300");
+  EXPECT_EQ(s.bus_faults[2].rule, "drop:rate=0.5,id=0x80,mask=0x7FF");
+  EXPECT_EQ(s.bus_fault_seed, 7u);
+  std::string e = error_of(std::string(kGood) + "bus_faults:\n  - {kind: drop, rate: 1.5, frame: sync}\n");
+  EXPECT_NE(e.find(kFile + ":11: bus_faults[0].rate: = 1.5: allowed [0, 1]"), std::string::npos) << e;
+  e = error_of(std::string(kGood) + "bus_faults:\n  - {kind: delay, rate: 0.1, frame: sync}\n");
+  EXPECT_NE(e.find("bus_faults[0]: delay needs us or ms"), std::string::npos) << e;
+}
+
+TEST(ScenarioReader, ExpectNamesJointKindAndWindow) {
+  const Scenario s = parse_scenario(std::string(kGood) + "expect:\n  faults: [{joint: 1, kind: [following_error, saturation], cycle: [100, 160]}]\n"
+                                                         "  missed_cycles_max: 3\n", kFile);
+  ASSERT_EQ(s.expect.faults.size(), 1u);
+  EXPECT_EQ(s.expect.faults[0].joint, 1);
+  EXPECT_EQ(s.expect.faults[0].kinds, (std::vector<std::string>{"following_error", "saturation"}));
+  EXPECT_EQ(s.expect.faults[0].first_cycle, 100);
+  EXPECT_EQ(s.expect.faults[0].last_cycle, 160);
+  EXPECT_EQ(s.expect.missed_cycles_max, 3);
+  std::string e = error_of(std::string(kGood) + "expect:\n  faults: [{joint: 1, kind: x, cycle: [160, 100]}]\n");
+  EXPECT_NE(e.find("expect.faults[0].cycle: = [160, 100]: the last cycle is before the first"), std::string::npos) << e;
+  e = error_of(std::string(kGood) + "expect:\n  faults: [{joint: 1, kind: Bad-Kind, cycle: [1, 2]}]\n");
+  EXPECT_NE(e.find("expect.faults[0].kind: = Bad-Kind"), std::string::npos) << e;
+}
+
 }  // namespace
 }  // namespace dservo::tools

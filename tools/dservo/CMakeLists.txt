@@ -4,11 +4,12 @@ find_package(nlohmann_json REQUIRED)
 find_package(fmt REQUIRED)
 find_package(yaml-cpp REQUIRED)
 # The scenario reader on its own, for `dservo` and for its fuzz harness (tests/fuzz).
-add_library(dservo_scenario STATIC scenario.cpp)
+add_library(dservo_scenario STATIC scenario.cpp scenario_faults.cpp)
 target_include_directories(dservo_scenario PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dservo_scenario PUBLIC dservo_sim dservo_fw_config
-                      PRIVATE dservo_trajectory dservo_input fmt::fmt yaml-cpp dservo_warnings)
-add_executable(dservo main.cpp design_cmd.cpp plan_cmd.cpp run_cmd.cpp fwconfig.cpp process.cpp)
+                      PRIVATE dservo_trajectory dservo_input dservo_protocol dservo_hal_loopback fmt::fmt yaml-cpp dservo_warnings)
+add_executable(dservo main.cpp design_cmd.cpp plan_cmd.cpp run_cmd.cpp run_results.cpp run_outcome.cpp run_format.cpp
+                      plot_cmd.cpp fwconfig.cpp process.cpp)
 target_link_libraries(dservo PRIVATE dservo_scenario dservo_fw_config dservo_control dservo_trajectory dservo_sim
                                      dservo_hal dservo_protocol CLI11::CLI11
                                      nlohmann_json::nlohmann_json fmt::fmt yaml-cpp dservo_warnings)

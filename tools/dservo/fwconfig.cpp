@@ -29,7 +29,9 @@ void write_firmware_config(const Scenario& s, const JointSpec& j, const sim::Arm
   // smallest whole number of uV per LSB that covers v_max in an int16.
   const long lsb_uV = std::max(1000L, static_cast<long>(std::ceil(v_max * 1e6 / 32767.0)));
   const double k_m = d.G_v / d.k_v_V_s_rad;
-  const double qdot_max = firmware_speed_limit_rad_s(t);
+  // The scenario may narrow the limits (a move that crosses its own limit: a fault scenario).
+  const double qdot_max = j.limits.qdot_max_rad_s.value_or(firmware_speed_limit_rad_s(t));
+  const double q_min = j.limits.q_min_rad.value_or(mj.q_min_rad), q_max = j.limits.q_max_rad.value_or(mj.q_max_rad);
   std::ostringstream f;
   f << fmt::format("# dservo-fw configuration of joint {}, generated from {} and {}\n", j.joint, s.file, s.model);
   f << fmt::format("joint: {}\nperiod_s: {:.17g}\n", j.joint, s.period_s);
@@ -56,7 +58,7 @@ void write_firmware_config(const Scenario& s, const JointSpec& j, const sim::Arm
     f << fmt::format("disturbance_feedforward:\n  table: {}\n", coupling_table);
   }
   f << fmt::format("limits:\n  q_min_rad: {:.17g}\n  q_max_rad: {:.17g}\n  qdot_max_rad_s: {:.17g}\n  v_max_V: {:.17g}\n",
-                   mj.q_min_rad, mj.q_max_rad, qdot_max, v_max);
+                   q_min, q_max, qdot_max, v_max);
   f << fmt::format("voltage_lsb_uV: {}\n", lsb_uV);
   f << "trajectory:\n";
   f << fmt::format("  type: {}\n  q0_rad: {:.17g}\n  q1_rad: {:.17g}\n  start_s: {:.17g}\n  duration_s: {:.17g}\n",

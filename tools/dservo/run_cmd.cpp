@@ -1,11 +1,13 @@
 // `dservo run SCENARIO`: the whole system as a user runs it. Starts the bus (the loopback
 // broker where the kernel has no CAN), the simulator acting as the drives, and one firmware
-// process per driven joint; waits for the run; stops every process it started; prints the
-// table of tracking errors and writes telemetry, a candump log and a plot.
+// process per driven joint; watches every one of them until the simulator has run the
+// scenario; stops every process it started (at once when one of them dies before the end);
+// prints the table and the outcome (run_format.cpp, run_outcome.cpp) and writes telemetry, a
+// candump log and a plot. Exit status: run.hpp, kRun*.
 #include <signal.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -23,7 +25,6 @@
 #include "process.hpp"
 #include "run.hpp"
 #include "dservo/hal/bus_factory.h"
-#include "dservo/protocol/bus_load.hpp"
 #include "dservo/sim/design.hpp"
 #include "dservo/sim/model.hpp"
 
@@ -31,6 +32,12 @@ namespace dservo::tools {
 namespace fs = std::filesystem;
 
 namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// dservo-sim's exit status when it ran every cycle but a joint's drive faulted, lagged or
+// ended disabled (host_sim/README.md): the run is complete, dservo run judges it.
+constexpr int kSimJointFailed = 3;
 
 std::string find_program(const std::string& name, const std::string& subdir) {
   // Beside dservo in the build tree (tools/dservo/..), or on PATH.
@@ -41,14 +48,91 @@ std::string find_program(const std::string& name, const std::string& subdir) {
   throw std::runtime_error("cannot find " + name + " (looked beside " + here.string() + " and in " + subdir + ")");
 }
 
-nlohmann::json read_json(const std::string& path) {
-  std::ifstream f(path);
-  if (!f) return nlohmann::json();
-  try {
-    return nlohmann::json::parse(f);
-  } catch (const std::exception&) {
-    return nlohmann::json();
+std::string last_line_of(const std::string& path) {
+  std::ifstream in(path);
+  std::string line, last;
+  while (std::getline(in, line)) {
+    if (line.find_first_not_of(" \t\r") != std::string::npos) last = line;
   }
+  return last.size() > 300 ? last.substr(0, 300) + "..." : last;
+}
+
+// The options `dservo-sim run --help` lists, so that a scenario naming an injection this
+// build's simulator does not have is refused before anything runs.
+std::string simulator_help(const std::string& sim, const fs::path& out) {
+  const std::string file = (out / "sim-help.txt").string();
+  Child h = Child::spawn({sim, "run", "--help"}, file, file);
+  h.wait(10.0);
+  std::ifstream in(file);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::error_code ec;
+  fs::remove(file, ec);
+  return ss.str();
+}
+
+// The simulator's options for the scenario's injections (`faults:`).
+std::vector<std::string> injection_args(const Scenario& s, const std::string& sim, const fs::path& out) {
+  std::vector<std::string> args;
+  if (s.sim_faults.empty()) return args;
+  const std::string help = simulator_help(sim, out);
+  for (const SimFaultSpec& f : s.sim_faults) {
+    // The option must be there as a word of its own (--stall, not --stall-something).
+    bool found = false;
+    for (std::size_t at = help.find(f.option); at != std::string::npos; at = help.find(f.option, at + 1)) {
+      const std::size_t end = at + f.option.size();
+      found |= end == help.size() || !(std::isalnum(static_cast<unsigned char>(help[end])) || help[end] == '-' || help[end] == '_');
+    }
+    if (!found) {
+      throw ScenarioError(fmt::format("{}:{}: faults.{}: this build's dservo-sim run has no {} option ({})", s.file, f.line, f.key,
+                                      f.option, sim));
+    }
+    args.push_back(f.option);
+    args.push_back(f.value);
+  }
+  return args;
+}
+
+struct Processes {
+  std::vector<Child> all;  // broker (if any), simulator, the firmware in the order of s.joints
+  std::size_t sim = 0, first_fw = 0;
+  bool has_broker = false;
+};
+
+// How the processes that were stopped ended, for the failure message.
+std::vector<std::string> how_the_others_ended(Processes& p, const Child* failed) {
+  std::vector<std::string> out;
+  for (Child& c : p.all) {
+    if (&c == failed) continue;
+    out.push_back(fmt::format("{} ({}, pid {}) {}", c.role(), c.name(), c.started_pid(), c.how_it_ended()));
+  }
+  return out;
+}
+
+// Which of the processes that have ended is the cause: one killed by a signal first (the
+// others follow it: a simulator whose bus went away exits by itself), then the broker, then a
+// firmware, then the simulator.
+Child* first_failure(Processes& p, bool sim_done) {
+  std::vector<Child*> ended;
+  for (std::size_t i = 0; i < p.all.size(); ++i) {
+    if (i != p.sim && !p.all[i].running()) ended.push_back(&p.all[i]);  // broker, then the firmware
+  }
+  if (!sim_done && !p.all[p.sim].running()) ended.push_back(&p.all[p.sim]);
+  for (Child* c : ended) {
+    if (c->term_signal() != 0) return c;
+  }
+  return ended.empty() ? nullptr : ended.front();
+}
+
+// Stops every process still running within about a second: the firmware and the simulator
+// together (each firmware disables its drive, the simulator writes its files), the bus last.
+double stop_everything(Processes& p) {
+  const auto t0 = Clock::now();
+  std::vector<Child*> first, last;
+  for (std::size_t i = 0; i < p.all.size(); ++i) (i == 0 && p.has_broker ? last : first).push_back(&p.all[i]);
+  stop_all(first, 0.6);
+  stop_all(last, 0.3);
+  return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
 }  // namespace
@@ -83,6 +167,12 @@ RunResult run_scenario(const RunOptions& o) {
       fs::absolute(o.out_dir.empty() ? fs::path("runs") / s.name : fs::path(o.out_dir));
   fs::create_directories(out);
   const BusChoice bus = choose_bus(o.bus);
+  if (!s.bus_faults.empty() && !bus.loopback) {
+    throw ScenarioError(fmt::format("{}:{}: bus_faults: only the loopback bus injects faults, and the bus is {} (run without --bus, or with --bus loopback:NAME)",
+                                    s.file, s.bus_faults.front().line, bus.spec));
+  }
+  const std::string sim_program = find_program("dservo-sim", "host_sim");
+  const std::vector<std::string> injections = injection_args(s, sim_program, out);
   if (!o.quiet) std::fprintf(stderr, "dservo run: %s, %s, bus %s (%s)\n", s.name.c_str(), mode.c_str(), bus.spec.c_str(), bus.reason.c_str());
 
   // The planned model-based feedforward, one table per joint (at run time no joint reads
@@ -103,13 +193,20 @@ RunResult run_scenario(const RunOptions& o) {
                           tables.count(j.joint) ? tables[j.joint] : std::string(), cfg);
     configs.push_back(cfg);
   }
+  // Outputs of an earlier run in the same folder must not be read as this run's.
+  for (const char* f : {"plant.csv", "sim-summary.json", "candump.log", "telemetry.csv"}) fs::remove(out / f);
+  for (const JointSpec& j : s.joints) {
+    fs::remove(out / fmt::format("fw{}-summary.json", j.joint));
+    fs::remove(out / fmt::format("fw{}.csv", j.joint));
+  }
 
   install_stop_handler();
-  std::vector<Child> procs;
+  Processes p;
   RunResult result;
   result.out_dir = out.string();
   result.bus = bus.spec;
   result.mode = mode;
+  const auto t0 = Clock::now();
   try {
     if (bus.loopback) {
       std::vector<std::string> broker = {find_program("dservo-canbus", "hal"), bus.loopback_name, "--bitrate",
@@ -118,13 +215,16 @@ RunResult run_scenario(const RunOptions& o) {
         // The simulator holds time (it sends the SYNC): the bus runs on its clock.
         broker.insert(broker.end(), {"--virtual-time", "--sync-period-us", fmt::format("{}", std::llround(s.period_s * 1e6))});
       }
-      procs.push_back(Child::spawn(broker, "", (out / "canbus.log").string()));
+      for (const BusFaultSpec& f : s.bus_faults) broker.insert(broker.end(), {"--fault", f.rule});
+      if (!s.bus_faults.empty()) broker.insert(broker.end(), {"--seed", fmt::format("{}", s.bus_fault_seed)});
+      p.all.push_back(Child::spawn(broker, "", (out / "canbus.log").string(), "the loopback bus broker"));
+      p.has_broker = true;
       std::this_thread::sleep_for(std::chrono::milliseconds(200));
     }
     std::string joints_arg, init_q;
     for (const JointSpec& j : s.joints) joints_arg += (joints_arg.empty() ? "" : ",") + std::to_string(j.joint);
     for (int i = 0; i < model.dof(); ++i) init_q += (i ? "," : "") + fmt::format("{:.17g}", traj.joint(i, 0.0).q);
-    std::vector<std::string> sim_args = {find_program("dservo-sim", "host_sim"), "run", "--model", s.model, "--bus", bus.spec,
+    std::vector<std::string> sim_args = {sim_program, "run", "--model", s.model, "--bus", bus.spec,
                                          "--joints", joints_arg, "--mode", mode,
                                          "--duration-s", fmt::format("{:.17g}", s.duration_s),
                                          "--period-s", fmt::format("{:.17g}", s.period_s), "--initial-q", init_q,
@@ -135,187 +235,97 @@ RunResult run_scenario(const RunOptions& o) {
       sim_args.push_back("--payload-change");
       sim_args.push_back(fmt::format("{:.17g}:{:.17g}", s.payload_change_time_s, s.payload_change_mass_kg));
     }
-    procs.push_back(Child::spawn(sim_args, "", (out / "sim.log").string()));
-    const std::size_t sim_index = procs.size() - 1;
-    const std::size_t first_fw = procs.size();
+    if (s.cycle_deadline_ms > 0) sim_args.insert(sim_args.end(), {"--cycle-deadline-ms", fmt::format("{:.17g}", s.cycle_deadline_ms)});
+    sim_args.insert(sim_args.end(), injections.begin(), injections.end());
+    p.sim = p.all.size();
+    p.all.push_back(Child::spawn(sim_args, "", (out / "sim.log").string(), "the simulator"));
+    p.first_fw = p.all.size();
     for (std::size_t i = 0; i < s.joints.size(); ++i) {
       const int j = s.joints[i].joint;
-      procs.push_back(Child::spawn({find_program("dservo-fw", "firmware/app"), "--config", configs[i], "--bus", bus.spec,
+      p.all.push_back(Child::spawn({find_program("dservo-fw", "firmware/app"), "--config", configs[i], "--bus", bus.spec,
                                     "--mode", mode, "--summary", (out / fmt::format("fw{}-summary.json", j)).string(),
                                     "--telemetry", (out / fmt::format("fw{}.csv", j)).string()},
-                                   "", (out / fmt::format("fw{}.log", j)).string()));
-    }
-    // Wait for the simulator to finish the run, with progress on long runs.
-    const auto t0 = std::chrono::steady_clock::now();
-    double last_progress = 0;
-    int sim_status = -1;
-    while ((sim_status = procs[sim_index].wait(0.1)) == -1) {
-      if (stop_requested()) throw std::runtime_error("interrupted (Ctrl-C): stopping every process");
-      for (std::size_t i = first_fw; i < procs.size(); ++i) {
-        if (!procs[i].running() && procs[i].status() != 0) {
-          throw std::runtime_error(fmt::format("firmware of joint {} exited with status {} (see {})",
-                                               s.joints[i - first_fw].joint, procs[i].status(),
-                                               (out / fmt::format("fw{}.log", s.joints[i - first_fw].joint)).string()));
-        }
-      }
-      const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      if (!o.quiet && el - last_progress >= 2.0) {
-        last_progress = el;
-        std::ifstream tel(out / "plant.csv");
-        std::size_t lines = 0;
-        std::string line;
-        while (std::getline(tel, line)) ++lines;
-        const double cycles = static_cast<double>(lines) / static_cast<double>(s.joints.size());
-        std::fprintf(stderr, "  ... %.1f s elapsed, about %.0f%% of %.2f s simulated\n", el,
-                     100.0 * cycles * s.period_s / s.duration_s, s.duration_s);
-      }
-    }
-    if (sim_status != 0) {
-      throw std::runtime_error(fmt::format("dservo-sim exited with status {} (see {})", sim_status, (out / "sim.log").string()));
-    }
-    // Stop the firmware (each disables its drive first on SIGTERM), then the bus.
-    for (std::size_t i = first_fw; i < procs.size(); ++i) {
-      const int st = procs[i].terminate(5.0);
-      if (st != 0 && st != 128 + SIGTERM) {
-        throw std::runtime_error(fmt::format("firmware of joint {} ended with status {}", s.joints[i - first_fw].joint, st));
-      }
+                                   "", (out / fmt::format("fw{}.log", j)).string(), fmt::format("the firmware of joint {}", j)));
     }
   } catch (...) {
-    for (auto it = procs.rbegin(); it != procs.rend(); ++it) it->terminate(2.0);
+    stop_everything(p);
     throw;
   }
-  for (auto it = procs.rbegin(); it != procs.rend(); ++it) it->terminate(2.0);
 
-  // The table: true joint angles from the plant against q_d from the scenario.
-  const nlohmann::json sim_summary = read_json((out / "sim-summary.json").string());
-  std::map<int, JointResult> per;
-  for (const JointSpec& j : s.joints) per[j.joint].joint = j.joint;
-  std::ifstream tel(out / "plant.csv");
-  std::ofstream merged(out / "telemetry.csv");
-  merged << "cycle,t_s,joint,q_d_rad,q_rad,e_rad,v_c_V,v_a_V,current_A,d_Nm\n";
-  std::string line;
-  std::getline(tel, line);  // header
-  std::map<int, std::size_t> count;
-  while (std::getline(tel, line)) {
-    std::istringstream ls(line);
-    std::string f[11];
-    for (auto& x : f) std::getline(ls, x, ',');
-    const int j = std::stoi(f[2]);
-    const double t = std::stod(f[1]), q = std::stod(f[3]), vc = std::stod(f[6]);
-    const double qd = traj.joint(j - 1, t).q;
-    const double e = qd - q;
-    JointResult& r = per[j];
-    r.max_abs_error_rad = std::fmax(r.max_abs_error_rad, std::fabs(e));
-    r.rms_error_rad += e * e;
-    r.final_error_rad = e;
-    r.peak_voltage_V = std::fmax(r.peak_voltage_V, std::fabs(vc));
-    ++count[j];
-    merged << fmt::format("{},{},{},{:.9g},{:.9g},{:.9g},{},{},{},{}\n", f[0], f[1], j, qd, q, e, f[6], f[7], f[8], f[9]);
-  }
-  for (auto& [j, r] : per) {
-    r.rms_error_rad = count[j] ? std::sqrt(r.rms_error_rad / static_cast<double>(count[j])) : 0.0;
-    const nlohmann::json fw = read_json((out / fmt::format("fw{}-summary.json", j)).string());
-    r.deadline_misses = fw.value("deadline_misses", 0L);
-    if (fw.contains("frames_rejected") && fw["frames_rejected"].is_object()) {
-      r.frames_rejected = fw["frames_rejected"].value("total", 0L);
+  // Watch every process until the simulator has run the scenario. Any other that ends first,
+  // or a simulator that ends in any other way, is a failure of the run: noticed within a few
+  // milliseconds, every other process stopped at once.
+  double last_progress = 0;
+  Child* failed = nullptr;
+  bool completed = false;
+  for (;;) {
+    const double el = std::chrono::duration<double>(Clock::now() - t0).count();
+    if (stop_requested()) {
+      result.failure.failed = true;
+      result.failure.who = "dservo run";
+      result.failure.how = "was interrupted (SIGINT or SIGTERM)";
+      result.failure.at_s = el;
+      break;
     }
-    if (sim_summary.contains("joints")) {
-      for (const auto& sj : sim_summary["joints"]) {
-        if (sj.value("joint", 0) == j) {
-          r.deadline_misses += sj.value("missed_cycles", 0L);
-          const auto& fr = sj["frames_rejected"];
-          r.frames_rejected += fr.is_object() ? fr.value("total", 0L) : fr.is_number() ? fr.get<long>() : 0L;
-        }
+    Child& sim = p.all[p.sim];
+    const bool sim_running = sim.running();
+    const bool sim_done = !sim_running && sim.term_signal() == 0 && (sim.status() == 0 || sim.status() == kSimJointFailed);
+    failed = first_failure(p, sim_done);
+    if (failed != nullptr) {
+      // A simulator that exited by itself because its bus went away names the broker's death,
+      // not its own, when the broker is gone too.
+      if (failed == &sim && p.has_broker && !p.all[0].running()) failed = &p.all[0];
+      result.failure.failed = true;
+      result.failure.who = fmt::format("{} ({}, pid {})", failed->role(), failed->name(), failed->started_pid());
+      result.failure.how = failed->how_it_ended();
+      result.failure.log_file = failed->log_file();
+      result.failure.at_s = el;
+      break;
+    }
+    if (sim_done) {
+      completed = true;
+      break;
+    }
+    if (!o.quiet && el - last_progress >= 2.0) {
+      last_progress = el;
+      std::ifstream tel(out / "plant.csv");
+      std::size_t lines = 0;
+      std::string line;
+      while (std::getline(tel, line)) ++lines;
+      const double cycles = static_cast<double>(lines) / static_cast<double>(s.joints.size());
+      std::fprintf(stderr, "  ... %.1f s elapsed, about %.0f%% of %.2f s simulated\n", el,
+                   100.0 * cycles * s.period_s / s.duration_s, s.duration_s);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  if (completed) {
+    // Stop the firmware (each disables its drive first on SIGTERM), then the bus.
+    std::vector<Child*> fws;
+    for (std::size_t i = p.first_fw; i < p.all.size(); ++i) fws.push_back(&p.all[i]);
+    stop_all(fws, 5.0);
+    for (std::size_t i = p.first_fw; i < p.all.size(); ++i) {
+      const int sig = p.all[i].term_signal();
+      // Ended by SIGTERM (or exited) is the normal end; another signal is a crash at the end.
+      if (sig != 0 && sig != SIGTERM) {
+        result.failure.failed = true;
+        result.failure.who = fmt::format("{} ({}, pid {})", p.all[i].role(), p.all[i].name(), p.all[i].started_pid());
+        result.failure.how = p.all[i].how_it_ended() + " when it was stopped after the run";
+        result.failure.log_file = p.all[i].log_file();
+        result.failure.at_s = std::chrono::duration<double>(Clock::now() - t0).count();
+        failed = &p.all[i];
+        break;
       }
     }
-    r.samples = count[j];
-    result.joints.push_back(r);
+    stop_everything(p);
+  } else {
+    result.failure.stopped_s = stop_everything(p);
+    result.failure.others = how_the_others_ended(p, failed);
   }
-  protocol::bus::CycleTraffic traffic;
-  traffic.joints = static_cast<uint8_t>(s.joints.size());
-  protocol::bus::BusConfig bc;
-  bc.nominal_bps = static_cast<uint32_t>(s.bus_bitrate);
-  const protocol::bus::CycleLoad load = protocol::bus::cycle_load(traffic, bc, static_cast<uint32_t>(std::llround(s.period_s * 1e9)));
-  result.frames_per_cycle = load.frames;
-  result.bus_load_percent = load.load_permyriad / 100.0;
-  result.bus_bits_per_cycle = load.nominal_bits;
-  result.real_time_factor = sim_summary.value("real_time_factor", 0.0);
-  result.cycles = sim_summary.value("cycles", 0L);
+  if (failed != nullptr) result.failure.last_words = last_line_of(failed->log_file());
+
+  collect_results(s, result);
+  result.outcome = judge(s, result);
   return result;
-}
-
-std::string format_table(const RunResult& r) {
-  std::string t = fmt::format("{:>5} {:>14} {:>14} {:>14} {:>10} {:>9} {:>9}\n", "joint", "max |e| rad", "RMS e rad",
-                              "final e rad", "peak V", "deadline", "rejected");
-  for (const JointResult& j : r.joints) {
-    t += fmt::format("{:>5} {:>14.6g} {:>14.6g} {:>14.6g} {:>10.4g} {:>9} {:>9}\n", j.joint, j.max_abs_error_rad,
-                     j.rms_error_rad, j.final_error_rad, j.peak_voltage_V, j.deadline_misses, j.frames_rejected);
-  }
-  t += fmt::format("bus {} ({}): {} frames per cycle, worst case {} bit times, {:.1f}% of the cycle at the configured bitrate\n",
-                   r.bus, r.mode, r.frames_per_cycle, r.bus_bits_per_cycle, r.bus_load_percent);
-  if (r.real_time_factor > 0) t += fmt::format("{} cycles, real-time factor {:.2f}\n", r.cycles, r.real_time_factor);
-  return t;
-}
-
-nlohmann::json to_json(const RunResult& r) {
-  nlohmann::ordered_json j;
-  j["joints"] = nlohmann::json::array();
-  for (const JointResult& x : r.joints) {
-    nlohmann::ordered_json o;
-    o["joint"] = x.joint;
-    o["max_abs_error_rad"] = x.max_abs_error_rad;
-    o["rms_error_rad"] = x.rms_error_rad;
-    o["final_error_rad"] = x.final_error_rad;
-    o["peak_voltage_V"] = x.peak_voltage_V;
-    o["deadline_misses"] = x.deadline_misses;
-    o["frames_rejected"] = x.frames_rejected;
-    j["joints"].push_back(o);
-  }
-  j["bus_load_percent"] = r.bus_load_percent;
-  j["mode"] = r.mode;
-  j["bus"] = r.bus;
-  j["frames_per_cycle"] = r.frames_per_cycle;
-  j["out_dir"] = r.out_dir;
-  return j;
-}
-
-int plot_run(const std::string& run_dir, bool quiet) {
-  // Exit status: 0 drawn, 2 not a run folder (nothing to plot), 1 the plot itself failed.
-  std::error_code ec;
-  const fs::path dir(run_dir);
-  const fs::path csv = dir / "telemetry.csv";
-  if (!fs::is_directory(dir, ec)) {
-    std::fprintf(stderr, "dservo plot: %s: %s\n", run_dir.c_str(),
-                 fs::exists(dir, ec) ? "not a folder (give the run's folder, e.g. runs/NAME)" : "no such folder");
-    return 2;
-  }
-  if (!fs::is_regular_file(csv, ec)) {
-    std::fprintf(stderr,
-                 "dservo plot: %s has no telemetry.csv: not the folder of a run (`dservo run SCENARIO --out %s` writes one)\n",
-                 run_dir.c_str(), run_dir.c_str());
-    return 2;
-  }
-  const std::string script = std::string(DSERVO_SOURCE_DIR) + "/tools/plot.py";
-  const std::string png = (dir / "tracking.png").string();
-  // Debian's interpreter, which python3-matplotlib installs into (a python3 earlier on PATH
-  // may be another one without it).
-  const std::string py = fs::exists("/usr/bin/python3", ec) ? "/usr/bin/python3" : "python3";
-  const auto quote = [](const std::string& x) {  // single-quoted for the shell
-    std::string q = "'";
-    for (char ch : x) q += ch == '\'' ? std::string("'\\''") : std::string(1, ch);
-    return q + "'";
-  };
-  const std::string cmd = py + " " + quote(script) + " " + quote(csv.string()) + " " + quote(png);
-  const int st = std::system(cmd.c_str());
-  // plot.py says what went wrong itself (exit 3: matplotlib missing, 2: the telemetry is bad).
-  if (st != 0) {
-    const int code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-    if (code == 2) return 2;
-    if (code != 3) std::fprintf(stderr, "dservo plot: %s failed (status %d)\n", script.c_str(), code);
-    return 1;
-  }
-  if (!quiet) std::fprintf(stderr, "plot: %s\n", png.c_str());
-  return 0;
 }
 
 Runner add_run_command(CLI::App& app) {
@@ -330,35 +340,36 @@ Runner add_run_command(CLI::App& app) {
   c->add_flag("--json", *json, "print the results as one JSON object");
   c->add_flag("--no-plot", *no_plot, "do not draw the plot");
   c->add_flag("--quiet", o->quiet, "no progress lines");
+  c->footer("Exit status: 0 the run went as it should (every joint clean, or as the scenario's expect: says), 1 a process\n"
+            "failed (died, killed, could not start; Ctrl-C), 2 bad input, 3 a joint faulted, lagged or ended disabled\n"
+            "where the scenario does not expect it, or an expected fault did not come in its window.");
   return [o, json, no_plot] {
     try {
       const RunResult r = run_scenario(*o);
-      if (!*no_plot) plot_run(r.out_dir, o->quiet || *json);
+      bool any_rows = false;
+      for (const JointResult& j : r.joints) any_rows |= j.samples > 0;
+      if (!*no_plot && any_rows) plot_run(r.out_dir, o->quiet || *json);
+      const std::string outcome = format_outcome(r);
       if (*json) {
         std::printf("%s\n", to_json(r).dump(2).c_str());
+        std::fputs(outcome.c_str(), stderr);
       } else {
         std::printf("%s", format_table(r).c_str());
         std::printf("telemetry %s/telemetry.csv, candump log %s/candump.log\n", r.out_dir.c_str(), r.out_dir.c_str());
+        std::fputs(outcome.c_str(), stdout);
       }
-      return 0;
+      return r.outcome.status;
     } catch (const ScenarioError& e) {
       std::fprintf(stderr, "dservo run: %s\n", e.what());
-      return 2;
+      return kRunBadInput;
     } catch (const sim::ModelError& e) {
       std::fprintf(stderr, "dservo run: %s\n", e.what());
-      return 2;
+      return kRunBadInput;
     } catch (const std::exception& e) {
       std::fprintf(stderr, "dservo run: %s\n", e.what());
-      return 1;
+      return kRunProcessFailed;
     }
   };
-}
-
-Runner add_plot_command(CLI::App& app) {
-  auto dir = std::make_shared<std::string>();
-  CLI::App* c = app.add_subcommand("plot", "Redraw the plot of a run (q_d, q and e per joint)");
-  c->add_option("run_dir", *dir, "the run's folder (runs/NAME)")->required();
-  return [dir] { return plot_run(*dir, false); };
 }
 
 }  // namespace dservo::tools

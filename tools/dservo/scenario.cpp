@@ -10,6 +10,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "config.hpp"
+#include "scenario_ctx.hpp"
 #include "dservo/input/input.hpp"
 #include "dservo/sim/model.hpp"
 #include "dservo/trajectory/trajectory.hpp"
@@ -17,92 +18,7 @@
 namespace dservo::tools {
 namespace {
 
-namespace fwr = app::range;  // the firmware configuration's ranges: checked here, in this file
-
-int line_of(const YAML::Node& n) {
-  return n.IsDefined() && n.Mark().line >= 0 ? n.Mark().line + 1 : 1;
-}
-
-std::string text_of(const YAML::Node& n) {
-  if (n.IsScalar()) return input::excerpt(n.Scalar());
-  if (n.IsSequence()) return "[...]";
-  if (n.IsMap()) return "{...}";
-  return "null";
-}
-
-struct Ctx {
-  std::string file;
-  [[noreturn]] void fail(const YAML::Node& n, const std::string& field, const std::string& rule) const {
-    throw ScenarioError(fmt::format("{}:{}: {}: {}", file, line_of(n), field, rule));
-  }
-  void only(const YAML::Node& map, const std::string& where, const std::set<std::string>& keys) const {
-    if (!map.IsMap()) fail(map, where.empty() ? "(file)" : where, "must be a mapping");
-    for (const auto& kv : map) {
-      const std::string k = kv.first.Scalar();  // key_problem() refused non-scalar keys
-      if (!keys.count(k)) {
-        std::string allowed;
-        for (const auto& a : keys) allowed += (allowed.empty() ? "" : ", ") + a;
-        fail(kv.first, where.empty() ? k : where + "." + k, "unknown key (allowed: " + allowed + ")");
-      }
-    }
-  }
-  double num(const YAML::Node& map, const std::string& where, const std::string& key, double lo,
-             double hi, std::optional<double> dflt, bool open_lo = false, const std::string& why = "") const {
-    const YAML::Node n = map[key];
-    const std::string field = where.empty() ? key : where + "." + key;
-    if (!n) {
-      if (dflt) return *dflt;
-      fail(map, field, fmt::format("required (allowed: {}{}, {}])", open_lo ? "(" : "[", lo, hi));
-    }
-    return value(n, field, lo, hi, open_lo, why);
-  }
-  // One number node (a list element, or the value of a key).
-  // `why` says whose range it is, when it is not this file's own ("the firmware's", ...).
-  double value(const YAML::Node& n, const std::string& field, double lo, double hi, bool open_lo = false,
-               const std::string& why = "") const {
-    double v = 0;
-    if (!n.IsScalar()) fail(n, field, fmt::format("{} must be a number (allowed: {}{}, {}])", text_of(n), open_lo ? "(" : "[", lo, hi));
-    try {
-      v = n.as<double>();
-    } catch (const YAML::Exception&) {
-      fail(n, field, fmt::format("'{}' must be a number (allowed: {}{}, {}])", text_of(n), open_lo ? "(" : "[", lo, hi));
-    }
-    if (!std::isfinite(v) || v > hi || (open_lo ? v <= lo : v < lo)) {
-      fail(n, field, fmt::format("= {}: allowed {}{}, {}]{}", v, open_lo ? "(" : "[", lo, hi, why.empty() ? "" : " (" + why + ")"));
-    }
-    return v;
-  }
-  double num(const YAML::Node& map, const std::string& where, const std::string& key, app::Range r,
-             std::optional<double> dflt, bool open_lo = false) const {
-    return num(map, where, key, r.lo, r.hi, dflt, open_lo, "the firmware configuration's range");
-  }
-  std::string str(const YAML::Node& map, const std::string& where, const std::string& key,
-                  const std::set<std::string>& allowed, std::optional<std::string> dflt) const {
-    const YAML::Node n = map[key];
-    const std::string field = where.empty() ? key : where + "." + key;
-    if (!n) {
-      if (dflt) return *dflt;
-      fail(map, field, "required");
-    }
-    std::string a;
-    for (const auto& x : allowed) a += (a.empty() ? "" : " | ") + x;
-    if (!n.IsScalar()) {
-      fail(n, field, allowed.empty() ? "= " + text_of(n) + ": must be a text" : "= " + text_of(n) + ": allowed " + a);
-    }
-    const std::string v = n.Scalar();
-    if (!allowed.empty() && !allowed.count(v)) fail(n, field, "= " + input::excerpt(v) + ": allowed " + a);
-    return v;
-  }
-  bool flag(const YAML::Node& map, const std::string& where, const std::string& key, bool dflt) const {
-    const YAML::Node n = map[key];
-    if (!n) return dflt;
-    try {
-      if (n.IsScalar()) return n.as<bool>();
-    } catch (const YAML::Exception&) {
-    }
-    fail(n, where + "." + key, "= " + text_of(n) + ": must be true or false");
-  }
-};
+using namespace scenario_detail;
 
 ControllerSpec read_controller(const Ctx& c, const YAML::Node& n, const std::string& where,
                                const ControllerSpec& base) {
@@ -153,6 +69,15 @@ void check_controller(const Ctx& c, const YAML::Node& at, const std::string& whe
 
 }  // namespace
 
+long Scenario::cycles() const { return std::lround(duration_s / period_s); }
+
+bool Scenario::drives(int joint) const {
+  for (const JointSpec& j : joints) {
+    if (j.joint == joint) return true;
+  }
+  return false;
+}
+
 double firmware_speed_limit_rad_s(const TrajectorySpec& t) {
   const double dq = std::fabs(t.q1_rad - t.q0_rad);
   const double peak = t.type == "trapezoid" ? t.cruise_rad_s : 15.0 / 8.0 * dq / t.duration_s;
@@ -166,7 +91,8 @@ Scenario read_scenario(const Ctx& c, const YAML::Node& root) {
   const input::KeyProblem kp = input::key_problem(root);
   if (kp.found) throw ScenarioError(fmt::format("{}:{}: {}: {}", path, kp.line, kp.field, kp.what));
   c.only(root, "", {"name", "model", "period_s", "duration_s", "mode", "bus_bitrate", "controller",
-                    "joints", "payload_change", "initial_q_rad"});
+                    "joints", "payload_change", "initial_q_rad", "faults", "bus_faults", "bus_fault_seed",
+                    "expect", "cycle_deadline_ms"});
   Scenario s;
   s.file = path;
   s.dir = std::filesystem::path(path).parent_path().string();
@@ -209,7 +135,7 @@ Scenario read_scenario(const Ctx& c, const YAML::Node& root) {
   for (std::size_t i = 0; i < js.size(); ++i) {
     const YAML::Node j = js[i];
     const std::string where = fmt::format("joints[{}]", i);
-    c.only(j, where, {"joint", "trajectory", "controller"});
+    c.only(j, where, {"joint", "trajectory", "controller", "limits"});
     JointSpec spec;
     const double jn = c.num(j, where, "joint", 1, std::min(6, s.model_dof), std::nullopt);
     if (jn != std::floor(jn)) c.fail(j["joint"], where + ".joint", fmt::format("= {}: must be a whole joint number 1..{}", jn, s.model_dof));
@@ -256,6 +182,7 @@ Scenario read_scenario(const Ctx& c, const YAML::Node& root) {
     if (ts != trajectory::Status::kOk) c.fail(t, tw, fmt::format("refused by the trajectory generator (status {})", static_cast<int>(ts)));
     spec.controller = j["controller"] ? read_controller(c, j["controller"], where + ".controller", base) : base;
     check_controller(c, j["controller"] ? j["controller"] : j, where + ".controller", spec.controller);
+    if (j["limits"]) spec.limits = read_limits(c, j["limits"], where + ".limits", mj.q_min_rad, mj.q_max_rad);
     s.joints.push_back(spec);
     s.joint_lines.push_back(line_of(j));
   }
@@ -266,6 +193,11 @@ Scenario read_scenario(const Ctx& c, const YAML::Node& root) {
     s.payload_change_time_s = c.num(p, "payload_change", "time_s", 0, s.duration_s, std::nullopt);
     s.payload_change_mass_kg = c.num(p, "payload_change", "mass_kg", 0, 1000, std::nullopt);
   }
+  if (root["cycle_deadline_ms"]) {
+    // The simulator's own range (dservo-sim run --cycle-deadline-ms).
+    s.cycle_deadline_ms = c.num(root, "", "cycle_deadline_ms", 0, 600000, std::nullopt, true, "dservo-sim's range");
+  }
+  read_fault_keys(c, root, s);
   if (root["initial_q_rad"]) {
     const YAML::Node q = root["initial_q_rad"];
     if (!q.IsSequence()) c.fail(q, "initial_q_rad", "must be a list of joint angles, rad");

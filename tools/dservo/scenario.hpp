@@ -43,10 +43,47 @@ struct ControllerSpec {
   std::string velocity = "measured";  // measured (the drive's) | filter (the state variable filter's)
 };
 
+// The firmware's limits of a joint where the scenario narrows the model's (a fault scenario:
+// a move that crosses its own limit). Unset: the model's joint limits and
+// firmware_speed_limit_rad_s of the move.
+struct LimitsSpec {
+  std::optional<double> q_min_rad, q_max_rad, qdot_max_rad_s;
+};
+
 struct JointSpec {
   int joint = 0;  // 1-based index into the model
   TrajectorySpec trajectory;
   ControllerSpec controller;
+  LimitsSpec limits;
+};
+
+// A fault the simulator injects (scenario key `faults:`): one `dservo-sim run` option.
+struct SimFaultSpec {
+  std::string key;     // the scenario key, e.g. frozen_encoder
+  std::string option;  // the dservo-sim run option it becomes, e.g. --frozen-encoder
+  std::string value;   // the option's value, e.g. 3:800:200
+  int line = 0;
+};
+
+// A fault the loopback bus injects (scenario key `bus_faults:`): one `dservo-canbus --fault`
+// rule, e.g. duplicate:rate=0.01,id=0x200,mask=0x7f8.
+struct BusFaultSpec {
+  std::string rule;
+  int line = 0;
+};
+
+// What a fault scenario declares as its outcome (scenario key `expect:`). A run meets it when
+// each expected fault fired in its window, nothing else went wrong, and no joint lagged more
+// than the maxima (tools/dservo/README.md, "The outcome of a run").
+struct ExpectedFault {
+  int joint = 0;
+  std::vector<std::string> kinds;  // any one of them
+  long first_cycle = 0, last_cycle = 0;
+  int line = 0;
+};
+struct Expectation {
+  std::vector<ExpectedFault> faults;
+  long late_commands_max = 0, missed_cycles_max = 0;  // per joint
 };
 
 struct Scenario {
@@ -64,7 +101,33 @@ struct Scenario {
   std::vector<double> initial_q_rad;  // optional, all joints; default: each driven joint's q0, else 0
   int model_dof = 0;                  // joints of the model (checked when the scenario is read)
   std::vector<int> joint_lines;       // line of each entry of `joints` (for later messages)
+  std::vector<SimFaultSpec> sim_faults;
+  std::vector<BusFaultSpec> bus_faults;
+  unsigned long long bus_fault_seed = 1;
+  Expectation expect;
+  double cycle_deadline_ms = 0;  // lockstep: the simulator's wall-clock wait for a cycle; 0 = its default
+
+  long cycles() const;  // the run's SYNC cycles: duration / period
+  bool drives(int joint) const;
 };
+
+// The simulator's fault-injection options a scenario can name under `faults:`, one entry
+// each: the scenario key, the `dservo-sim run` option, and the fields that make its value
+// (joined by ':' in this order). Adding an injection is adding an entry.
+struct SimFaultField {
+  const char* name;
+  double lo, hi;    // allowed range; cycle fields are checked against the run's cycles instead
+  bool integer;
+  bool is_cycle;    // a cycle of the run: [0, cycles - 1]
+  bool is_joint;    // a driven joint of the scenario
+};
+struct SimFaultKind {
+  const char* key;
+  const char* option;
+  std::vector<SimFaultField> fields;
+  const char* what;
+};
+const std::vector<SimFaultKind>& sim_fault_kinds();
 
 Scenario load_scenario(const std::string& path);
 // The same from text; `file_name` is used in messages and relative model paths resolve

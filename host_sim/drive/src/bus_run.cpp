@@ -103,6 +103,8 @@ class BusRun {
     cycles_ = static_cast<std::uint64_t>(std::llround(cfg_.duration_s / cfg_.period_s));
   }
 
+  const RunSummary& summary() const { return summary_; }
+
   int run() {
     struct sigaction sa {};
     sa.sa_handler = on_stop_signal;
@@ -186,9 +188,11 @@ class BusRun {
 
 }  // namespace
 
-int run_on_bus(const RunConfig& config) {
+int run_on_bus(const RunConfig& config, RunSummary* summary) {
   BusRun run(config);
-  return run.run();
+  const int rc = run.run();
+  if (summary != nullptr) *summary = run.summary();
+  return rc;
 }
 
 }  // namespace dservo::sim

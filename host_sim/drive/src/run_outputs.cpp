@@ -6,6 +6,10 @@
 
 namespace dservo::sim {
 
+namespace {
+constexpr int kOperationEnabled = static_cast<int>(protocol::cia402::State::kOperationEnabled);
+}  // namespace
+
 std::size_t format_telemetry_row(const TelemetryRow& r, char* buf, std::size_t size) {
   // "{}" is fmt's shortest round-trip representation: exact, and the same bytes every run.
   const auto res = fmt::format_to_n(buf, size, "{},{},{},{},{},{},{},{},{},{},{}\n", r.cycle, r.t_s,
@@ -41,6 +45,26 @@ std::string candump_iface(const std::string& bus_spec) {
   return name.empty() ? "can" : name;
 }
 
+std::vector<std::string> joint_problems(const RunSummary& s) {
+  std::vector<std::string> out;
+  for (const JointSummary& j : s.joints) {
+    std::string p;
+    const auto add = [&p](const std::string& what) { p += (p.empty() ? "" : ", ") + what; };
+    if (j.drive.faults > 0) {
+      add(fmt::format("its drive faulted {} time{}{}", j.drive.faults, j.drive.faults == 1 ? "" : "s",
+                      j.first_fault_cycle >= 0 ? fmt::format(", first in cycle {}", j.first_fault_cycle) : ""));
+    }
+    if (j.missed_cycles > 0) add(fmt::format("{} cycles closed at the deadline without its command", j.missed_cycles));
+    if (j.late_commands > 0) add(fmt::format("{} cycles without a new command (late)", j.late_commands));
+    if (j.final_state != kOperationEnabled) {
+      add(fmt::format("its drive ended disabled (CiA 402 state {}, not Operation enabled)", j.final_state));
+    }
+    if (j.drive.emcy_sent > 0) add(fmt::format("its drive sent {} EMCY", j.drive.emcy_sent));
+    if (!p.empty()) out.push_back(fmt::format("joint {}: {}", j.joint, p));
+  }
+  return out;
+}
+
 std::string summary_json(const RunSummary& s) {
   using nlohmann::json;
   json joints = json::array();
@@ -70,6 +94,8 @@ std::string summary_json(const RunSummary& s) {
         {"sdo_requests", j.drive.sdo_requests},
         {"nmt_commands", j.drive.nmt_commands},
         {"final_drive_state", j.final_state},
+        {"ended_disabled", j.final_state != kOperationEnabled},
+        {"first_fault_cycle", j.first_fault_cycle >= 0 ? json(j.first_fault_cycle) : json()},
     });
   }
   const double cycles = s.cycles > 0 ? static_cast<double>(s.cycles) : 1.0;
@@ -100,6 +126,7 @@ std::string summary_json(const RunSummary& s) {
       {"start_wait_s", s.start_wait_s},
       {"wall_time_s", s.wall_time_s},
       {"real_time_factor", s.wall_time_s > 0.0 ? sim_time_s / s.wall_time_s : 0.0},
+      {"joint_problems", joint_problems(s)},
   };
   return j.dump(2) + "\n";
 }

@@ -51,6 +51,15 @@ void wait_for_controllers(Schedule& s, double timeout_s, const std::string& bus_
 
 void finish_cycle(Schedule& s) {
   const SimCore::CycleEnd& e = s.core.end_cycle();
+  // The first cycle each drive ended in Fault or Fault reaction active (the summary's
+  // first_fault_cycle).
+  for (std::size_t r = 0; r < e.row_count; ++r) {
+    const auto st = static_cast<protocol::cia402::State>(e.rows[r].drive_state);
+    if (st != protocol::cia402::State::kFault && st != protocol::cia402::State::kFaultReactionActive) continue;
+    for (JointSummary& j : s.summary.joints) {
+      if (j.joint == e.rows[r].joint && j.first_fault_cycle < 0) j.first_fault_cycle = e.rows[r].cycle;
+    }
+  }
   s.port.send(e.frames, e.cycle);
   s.recorder.rows(e.rows.data(), e.row_count);
   s.recorder.close_cycle();

@@ -44,8 +44,11 @@ class RunError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+struct RunSummary;
+
 /// Runs the scenario; returns 0 when all cycles ran (or a signal stopped it cleanly). Writes
-/// the requested files and one summary line to stderr.
-int run_on_bus(const RunConfig& config);
+/// the requested files and one summary line to stderr; the summary also into `*summary`
+/// (if given), for the caller's verdict on the joints (run_outputs.hpp, joint_problems).
+int run_on_bus(const RunConfig& config, RunSummary* summary = nullptr);
 
 }  // namespace dservo::sim

@@ -47,6 +47,7 @@ struct JointSummary {
   std::uint32_t late_commands = 0;  ///< real time: no RPDO1 between two SYNCs
   DriveCounters drive{};
   int final_state = 0;
+  std::int64_t first_fault_cycle = -1;  ///< first cycle the drive ended in Fault (reaction); -1 none
 };
 
 struct RunSummary {
@@ -70,6 +71,12 @@ struct RunSummary {
   double start_wait_s = 0.0;          ///< boot-up to the first SYNC
   bool interrupted = false;           ///< stopped by SIGINT/SIGTERM
 };
+
+/// What went wrong for each driven joint, one line each ("joint 2: its drive faulted 1 time,
+/// first in cycle 812"): a drive that faulted, cycles missed (lockstep) or commands late (real
+/// time), a drive that ended outside Operation enabled. Empty: every joint came through clean.
+/// `dservo-sim run` exits 3 when it is not empty (host_sim/README.md).
+std::vector<std::string> joint_problems(const RunSummary& s);
 
 /// The summary as JSON text (keys in the README). Derived fields: bus_frames_per_cycle,
 /// bus_bits_per_cycle (mean worst case), bus_load_percent (of bitrate x period),

@@ -1,0 +1,26 @@
+# Fault row "position limit": the default scenario with a 20 kg payload gripped at 1.0 s, and joint
+# 3's firmware configured with q_max = -0.4 rad (its move ends at -0.571 rad). The payload pulls
+# joint 3 up past -0.4 rad: it must fault (position_limit) in the cycle its true angle crosses it.
+model: ../../../host_sim/models/puma560.yaml
+period_s: 0.001
+duration_s: 2.0
+mode: lockstep
+initial_q_rad: [0.0, 0.7853981633974483, -1.5707963267948966, 0.0, 0.7853981633974483, 0.0]
+controller:
+  scheme: 3
+  omega_n_rad_s: 20.0
+  zeta: 0.8
+  X_R_ratio: 4.0
+  svf: {omega_nf_rad_s: 200.0, zeta_f: 1.0}
+  velocity: measured
+  feedforward: true
+  model_feedforward: true
+joints:
+  - joint: 1
+    trajectory: {type: quintic, q0_rad: 0.0, q1_rad: 1.2, t0_s: 0.2, duration_s: 1.2}
+  - joint: 2
+    trajectory: {type: quintic, q0_rad: 0.7853981633974483, q1_rad: 1.5853981633974483, t0_s: 0.2, duration_s: 1.2}
+  - joint: 3
+    trajectory: {type: quintic, q0_rad: -1.5707963267948966, q1_rad: -0.5707963267948966, t0_s: 0.2, duration_s: 1.2}
+    limits: {q_max_rad: -0.4}
+payload_change: {time_s: 1.0, mass_kg: 20.0}

@@ -1,0 +1,426 @@
+#!/usr/bin/env python3
+"""The fault matrix: runs each row (a fault injected into a `dservo run` of a scenario),
+measures from the run's own files what happened, checks it against the row's bounds, and
+prints the matrix.
+
+    tools/fault_matrix.py --build build/release                 # every row, a Markdown table
+    tools/fault_matrix.py --build build/release --row NAME      # one row; exit 0 iff it passes
+    tools/fault_matrix.py --list                                # the rows and their bounds
+
+What a row measures, all from the run's folder (never from the process that failed):
+  detection  cycles from the injection to the first fault the joint's summary names
+             (fw*-summary.json, first cycle per kind), or, for a killed process, seconds
+             from the kill until `dservo run` had exited (every other process stopped);
+  reaction   `dservo run`'s exit status, the fault kinds and whether the joint's drive
+             ended disabled (sim-summary.json);
+  excursion  the largest |q(k) - q(k0)| of the affected joint's TRUE angle (plant.csv) over
+             the cycles k >= k0, where k0 is the detection cycle (a fault) or the joint's last
+             command on the bus (a killed process; candump.log);
+  lag        late commands and missed cycles (the simulator's counts, `dservo run --json`).
+A row passes when every bound it states holds. Exit status: 0 every row run passed, 1 a row
+failed, 2 bad arguments.
+"""
+import argparse
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DEFAULT = os.path.join(ROOT, "host_sim", "scenarios", "puma560-scheme3-ff.yaml")
+FAULTS = os.path.join(ROOT, "tests", "faults", "scenarios")
+PERIOD_S = 0.001  # every scenario of the matrix runs at 1 kHz
+
+
+class Row:
+    """One row: how the fault is made and what must then hold.
+
+    kind: "kill" (SIGKILL of a process `target` once the plant has written `at_cycle`
+          cycles), "stop" (SIGSTOP for `pause_s` from then on, then SIGCONT), "scenario"
+          (the fault is in the scenario file: faults:, limits:, payload_change:; or the
+          bus fault `bus_rule`, made into a scenario of DEFAULT).
+    joint: the joint the fault hits; cycle: the cycle it is injected (scenario rows).
+    expect_status: `dservo run`'s exit status; fault_kinds: one of them must be reported
+    for `joint` (empty: none may); detect_max: cycles (scenario rows) or seconds (kills);
+    excursion_max_rad: bound on the excursion after the fault; ended_disabled: the joint's
+    drive must end disabled (True), enabled (False) or either (None). cycle "plant-speed" /
+    "plant-position": the injection is the first cycle the joint's TRUE speed / angle
+    (plant.csv) is beyond `limit` (the limit the scenario gives its firmware).
+    not_silent: the bus-fault bound (below). needs: what the row waits for.
+    """
+
+    def __init__(self, name, what, kind, joint, expect_status, scenario=DEFAULT, target=None, at_cycle=0,
+                 pause_s=0.0, cycle=None, fault_kinds=(), detect_max=None, excursion_max_rad=None,
+                 ended_disabled=None, error_max_rad=None, lag_max=None, needs=None, bus_rule=None, not_silent=False, limit=None):
+        self.name, self.what, self.kind, self.joint = name, what, kind, joint
+        self.expect_status, self.scenario, self.target, self.at_cycle = expect_status, scenario, target, at_cycle
+        self.pause_s, self.cycle, self.fault_kinds = pause_s, cycle, tuple(fault_kinds)
+        self.detect_max, self.excursion_max_rad, self.ended_disabled = detect_max, excursion_max_rad, ended_disabled
+        self.error_max_rad, self.lag_max, self.needs = error_max_rad, lag_max, needs
+        self.bus_rule, self.not_silent, self.limit = bus_rule, not_silent, limit
+
+
+def f(name):
+    return os.path.join(FAULTS, name)
+
+
+# The rows. `needs` names what a row waits for: such a row is run and shown, but it is not
+# one of the fault tier's tests until that lands (tests/faults/CMakeLists.txt lists the
+# tier's rows).
+ROWS = [
+    # A killed process: the run ends within 1 s; the joint moves on for at most the cycles the
+    # plant runs before the simulator is stopped: 2 cycles at the move's peak speed, 1.9 rad/s.
+    Row("firmware-killed", "SIGKILL of joint 2's dservo-fw mid-move", "kill", 2, 1, target="fw2", at_cycle=800,
+        detect_max=1.0, excursion_max_rad=2 * 1.9e-3),
+    Row("simulator-killed", "SIGKILL of dservo-sim mid-move", "kill", 2, 1, target="sim", at_cycle=800,
+        detect_max=1.0),
+    Row("broker-killed", "SIGKILL of dservo-canbus mid-move", "kill", 2, 1, target="broker", at_cycle=800,
+        detect_max=1.0, excursion_max_rad=2 * 1.9e-3),
+    Row("velocity-limit", "joint 2 configured to 1.0 rad/s, its move peaks at 1.3 rad/s", "scenario", 2, 3,
+        scenario=f("velocity-limit.yaml"), fault_kinds=("velocity_limit",), ended_disabled=True,
+        cycle="plant-speed", limit=1.0, detect_max=2),
+    Row("velocity-limit-expected", "the same, the scenario's expect: names the fault and its window", "scenario", 2, 0,
+        scenario=f("velocity-limit-expected.yaml"), fault_kinds=("velocity_limit",), ended_disabled=True,
+        cycle="plant-speed", limit=1.0, detect_max=2),
+    Row("velocity-limit-stop", "the same; the joint's stop once it faulted", "scenario", 2, 3,
+        scenario=f("velocity-limit.yaml"), fault_kinds=("velocity_limit",), ended_disabled=True,
+        cycle="plant-speed", limit=1.0, detect_max=2, excursion_max_rad=0.05, needs="a controlled stop (SS1) and brakes"),
+    Row("firmware-stopped-1s", "SIGSTOP of joint 2's dservo-fw for 1 s mid-move", "stop", 2, 3, target="fw2",
+        at_cycle=800, pause_s=1.0),
+    Row("firmware-stopped-50ms", "SIGSTOP of joint 2's dservo-fw for 50 ms mid-move", "stop", 2, 0, target="fw2",
+        at_cycle=800, pause_s=0.05, error_max_rad=1.01 * 0.000449, lag_max=0,
+        needs="the lockstep contract: a stopped firmware drains to the newest SYNC"),
+    Row("position-limit", "joint 3 configured to q_max = -0.4 rad, a 20 kg payload at 1.0 s pulls it past", "scenario", 3, 3,
+        scenario=f("position-limit.yaml"), fault_kinds=("position_limit",), ended_disabled=True,
+        cycle="plant-position", limit=-0.4, detect_max=2),
+    Row("position-limit-stop", "the same; the joint's stop once it faulted", "scenario", 3, 3,
+        scenario=f("position-limit.yaml"), fault_kinds=("position_limit",), ended_disabled=True,
+        cycle="plant-position", limit=-0.4, detect_max=2, excursion_max_rad=0.05, needs="a controlled stop (SS1) and brakes"),
+    Row("frozen-encoder", "joint 2's encoder frozen for 200 cycles from cycle 800", "scenario", 2, 3,
+        scenario=f("frozen-encoder.yaml"), fault_kinds=("feedback_frozen", "implausible_feedback"), cycle=800,
+        detect_max=50, ended_disabled=True, excursion_max_rad=0.005,
+        needs="the simulator's frozen-encoder injection and the plausibility check"),
+    Row("jumping-encoder", "joint 2's encoder 0.117 rad off in cycle 800", "scenario", 2, 3,
+        scenario=f("jumping-encoder.yaml"), fault_kinds=("implausible_feedback", "feedback_jump"), cycle=800,
+        detect_max=1, ended_disabled=True, excursion_max_rad=0.005,
+        needs="the simulator's jumping-encoder injection and the plausibility check"),
+    Row("stall", "joint 2's motor blocked from cycle 800", "scenario", 2, 3,
+        scenario=f("stall.yaml"), fault_kinds=("following_error", "saturation"), cycle=800,
+        detect_max=100, ended_disabled=True, excursion_max_rad=0.005,
+        needs="the simulator's stall injection and following-error / saturation supervision"),
+    Row("drive-fault", "joint 2's drive to Fault (0x2310) in cycle 800", "scenario", 2, 3,
+        scenario=f("drive-fault.yaml"), fault_kinds=("drive_fault",), cycle=800,
+        detect_max=2, ended_disabled=True, excursion_max_rad=0.005,
+        needs="the simulator's drive-fault injection and brakes"),
+    Row("drive-reset", "joint 2's drive resets in cycle 800", "scenario", 2, 3,
+        scenario=f("drive-reset.yaml"), fault_kinds=("drive_reset", "drive_heartbeat"), cycle=800,
+        detect_max=5, ended_disabled=True, excursion_max_rad=0.005,
+        needs="the simulator's drive-reset injection and brakes"),
+    Row("payload-20kg", "a 20 kg payload at 1.0 s, beyond the arm's rating", "scenario", 3, 3,
+        scenario=f("payload-20kg.yaml"), fault_kinds=("following_error", "saturation"), cycle=1000,
+        detect_max=100, ended_disabled=True, excursion_max_rad=0.05,
+        needs="following-error and saturation supervision"),
+]
+
+
+# The bus's faults on each cyclic frame, every kind at 1, 10 and 50 %: joint 2's frames (SYNC:
+# everyone's). Bound: nothing silent. Either the run is as clean as without the fault (no lag,
+# max |e| within 1 % of the clean run's) and exits 0, or it says what happened: exit 3, naming
+# the joint (a fault or the lag). Duplicated and delayed commands at 1 and 10 %: the clean run.
+CLEAN_MAX_ERROR_RAD = {1: 0.000941, 2: 0.000449, 3: 0.000598}  # the clean run's, `dservo run` of DEFAULT
+for frame in ("rpdo1", "tpdo1", "sync"):
+    for kind in ("drop", "corrupt", "duplicate", "delay"):
+        for pct in (1, 10, 50):
+            rule = {"kind": kind, "rate": pct / 100.0, "frame": frame}
+            if frame != "sync":
+                rule["joint"] = 2
+            if kind == "delay":
+                rule["us"] = 300  # within the cycle: a frame late by 0.3 of the period
+            whose = "the SYNCs" if frame == "sync" else f"joint 2's {frame.upper()}"
+            done = {"drop": "dropped", "corrupt": "corrupted", "duplicate": "duplicated", "delay": "delayed 0.3 ms"}[kind]
+            # A duplicated or (within the cycle) delayed command is never acted on twice nor
+            # late: at 1 and 10 % the run must be the clean one, no lag, exit 0.
+            strict = frame == "rpdo1" and kind in ("duplicate", "delay") and pct <= 10
+            ROWS.append(Row(f"{frame}-{kind}-{pct}", f"{pct} % of {whose} {done} by the bus", "scenario", 2,
+                            0 if strict else None, scenario=None, bus_rule=rule, not_silent=not strict,
+                            error_max_rad=1.01 * CLEAN_MAX_ERROR_RAD[2] if strict else None, lag_max=0 if strict else None,
+                            needs="the lockstep contract: a cycle closes only on its own command" if strict else None))
+
+
+def scenario_with_bus_fault(row, workdir):
+    """DEFAULT with the row's bus fault (bus_faults:) and a short cycle deadline."""
+    lines = []
+    with open(DEFAULT) as fh:
+        for line in fh:
+            if line.startswith("name:"):
+                line = f"name: fault-{row.name}\n"
+            elif line.startswith("model:"):
+                model = line.split(":", 1)[1].strip()
+                line = f"model: {os.path.normpath(os.path.join(os.path.dirname(DEFAULT), model))}\n"
+            lines.append(line)
+    rule = ", ".join(f"{k}: {v}" for k, v in row.bus_rule.items())
+    # A lost cycle closes after 20 ms (the simulator's default 200 ms would make a run of
+    # 1000 lost cycles take 200 s); its count is the same.
+    lines += [f"bus_faults:\n  - {{{rule}}}\n", "cycle_deadline_ms: 20\n"]
+    path = os.path.join(workdir, row.name + ".yaml")
+    os.makedirs(workdir, exist_ok=True)
+    with open(path, "w") as fh:
+        fh.writelines(lines)
+    return path
+
+
+def pids_of(pattern_parts):
+    """Processes whose command line holds every part (ours: they name our output folder)."""
+    out = []
+    for p in os.listdir("/proc"):
+        if not p.isdigit():
+            continue
+        try:
+            with open(f"/proc/{p}/cmdline", "rb") as fh:
+                cmd = fh.read().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if all(x in cmd for x in pattern_parts):
+            out.append(int(p))
+    return out
+
+
+def plant_rows(out):
+    rows = {}
+    path = os.path.join(out, "plant.csv")
+    if not os.path.exists(path):
+        return rows
+    with open(path) as fh:
+        for r in csv.DictReader(fh):
+            try:
+                rows.setdefault(int(r["joint"]), []).append((int(r["cycle"]), float(r["q_rad"]), float(r["qd_rad_s"])))
+            except (KeyError, ValueError, TypeError):
+                continue  # a last line cut short
+    return rows
+
+
+def last_command_cycle(out, joint):
+    """The cycle of the last RPDO1 (0x200 + node) of `joint` on the bus (lockstep: time/period)."""
+    last = None
+    path = os.path.join(out, "candump.log")
+    if not os.path.exists(path):
+        return None
+    want = "%03X#" % (0x200 + joint)
+    with open(path) as fh:
+        for line in fh:
+            if want in line.upper():
+                try:
+                    last = int(round(float(line[1:line.index(")")]) / PERIOD_S))
+                except ValueError:
+                    pass
+    return last
+
+
+def run_row(row, build, workdir):
+    out = os.path.join(workdir, row.name)
+    shutil.rmtree(out, ignore_errors=True)
+    dservo = os.path.join(build, "tools", "dservo", "dservo")
+    scenario = row.scenario or scenario_with_bus_fault(row, workdir)
+    cmd = [dservo, "run", scenario, "--json", "--no-plot", "--quiet", "--out", out]
+    res = {"row": row, "out": out}
+    t0 = time.monotonic()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t_fault = None
+    if row.kind in ("kill", "stop"):
+        # The process by what only its command line holds: the broker's bus is named after
+        # dservo run's pid, the simulator writes plant.csv into `out`, a firmware reads its
+        # jointN.yaml there.
+        if row.target == "broker":
+            need = ["dservo-canbus", f"dservo-{proc.pid} "]
+        elif row.target == "sim":
+            need = ["dservo-sim", os.path.join(out, "plant.csv")]
+        else:
+            need = ["dservo-fw", os.path.join(out, f"joint{row.target[2:]}.yaml")]
+        # Mid-move: once the plant has written `at_cycle` cycles (plant.csv grows as it runs).
+        deadline = time.monotonic() + 30
+        plant = os.path.join(out, "plant.csv")
+        while time.monotonic() < deadline and proc.poll() is None:
+            try:
+                with open(plant, "rb") as fh:
+                    if fh.read().count(b"\n") > row.at_cycle * 3:
+                        break
+            except OSError:
+                pass
+            time.sleep(0.002)
+        victims = pids_of(need)
+        if victims:
+            t_fault = time.monotonic()
+            sig = signal.SIGKILL if row.kind == "kill" else signal.SIGSTOP
+            for p in victims:
+                os.kill(p, sig)
+            if row.kind == "stop":
+                time.sleep(row.pause_s)
+                for p in victims:
+                    try:
+                        os.kill(p, signal.SIGCONT)
+                    except ProcessLookupError:
+                        pass
+    stdout, stderr = proc.communicate(timeout=600)
+    t_end = time.monotonic()
+    res["status"] = proc.returncode
+    res["stderr"] = stderr.strip()
+    res["ended_after_kill_s"] = (t_end - t_fault) if (t_fault is not None and row.kind == "kill") else None
+    time.sleep(0.05)
+    res["orphans"] = len(pids_of(["dservo", out]))
+    try:
+        res["json"] = json.loads(stdout[stdout.index("{"):])
+    except ValueError:
+        res["json"] = {}
+    measure(row, res)
+    return res
+
+
+def measure(row, res):
+    out, js = res["out"], res["json"]
+    joint = next((j for j in js.get("joints", []) if j.get("joint") == row.joint), {})
+    res["joint"] = joint
+    faults = [x for x in joint.get("faults", []) if not x.get("after_run")]
+    res["faults"] = faults
+    res["lag"] = (joint.get("late_commands", 0) or 0) + max(joint.get("missed_cycles", 0) or 0,
+                                                            joint.get("joint_missed_cycles", 0) or 0)
+    rows = plant_rows(out).get(row.joint, [])
+    res["plant_cycles"] = len(rows)
+    # The injection cycle: given, or (speed limit) the first cycle the TRUE speed is over the
+    # configured limit (plant.csv, the simulator's state, not the firmware's estimate).
+    inject = row.cycle
+    if inject == "plant-speed":
+        inject = next((c for c, _, qd in rows if abs(qd) > row.limit), None)
+    elif inject == "plant-position":
+        inject = next((c for c, q, _ in rows if q > row.limit), None)
+    res["inject_cycle"] = inject
+    first = [x["first_cycle"] for x in faults if x.get("first_cycle") is not None and
+             (not row.fault_kinds or x["kind"] in row.fault_kinds)]
+    res["fault_cycle"] = min(first) if first else None
+    res["detect_cycles"] = (res["fault_cycle"] - inject) if (first and inject is not None) else None
+    k0 = None
+    if row.kind == "kill" and row.target == "sim":
+        k0 = None  # the plant is the simulator: nothing moves after it
+    elif row.kind == "kill":
+        k0 = last_command_cycle(out, row.joint)
+    elif res["fault_cycle"] is not None:
+        k0 = res["fault_cycle"]
+    res["k0"] = k0
+    if k0 is not None and rows:
+        q0 = next((q for c, q, _ in rows if c >= k0), None)
+        res["excursion_rad"] = max((abs(q - q0) for c, q, _ in rows if c >= k0), default=0.0) if q0 is not None else None
+    else:
+        res["excursion_rad"] = None
+    check(row, res)
+
+
+def check(row, res):
+    bad = []
+    if row.not_silent:
+        e = res["joint"].get("max_abs_error_rad")
+        clean = res["status"] == 0 and res["lag"] == 0 and e is not None and e <= 1.01 * CLEAN_MAX_ERROR_RAD[row.joint]
+        said = res["status"] == 3 and any(f"joint {row.joint}" in p for p in res["json"].get("outcome", {}).get("problems", []))
+        if not (clean or said):
+            bad.append(f"silent: exit {res['status']}, lag {res['lag']}, max |e| {e} rad (clean run {CLEAN_MAX_ERROR_RAD[row.joint]} rad)")
+    if row.expect_status is not None and res["status"] != row.expect_status:
+        bad.append(f"exit {res['status']}, expected {row.expect_status}")
+    if res["orphans"]:
+        bad.append(f"{res['orphans']} processes left running")
+    kinds = [x["kind"] for x in res["faults"]]
+    if row.fault_kinds and not any(k in row.fault_kinds for k in kinds):
+        bad.append(f"no fault {' or '.join(row.fault_kinds)} (reported: {', '.join(kinds) or 'none'})")
+    if row.kind == "kill":
+        t = res["ended_after_kill_s"]
+        if t is None:
+            bad.append("the process to kill was not found")
+        elif row.detect_max is not None and t > row.detect_max:
+            bad.append(f"the run ended {t:.3f} s after the kill (bound {row.detect_max} s)")
+        if res["plant_cycles"] == 0:
+            bad.append("plant.csv lost")
+    elif row.detect_max is not None:
+        d = res["detect_cycles"]
+        if d is None:
+            bad.append("not detected")
+        elif d < 0 or d > row.detect_max:
+            bad.append(f"detected {d} cycles after the injection (bound 0..{row.detect_max})")
+    if row.ended_disabled is not None and bool(res["joint"].get("ended_disabled")) != row.ended_disabled:
+        bad.append("the drive ended " + ("enabled" if row.ended_disabled else "disabled"))
+    if row.excursion_max_rad is not None:
+        x = res["excursion_rad"]
+        if x is None:
+            bad.append("no excursion measured")
+        elif x > row.excursion_max_rad:
+            bad.append(f"excursion {x * 1e3:.1f} mrad > {row.excursion_max_rad * 1e3:.1f} mrad")
+    if row.error_max_rad is not None:
+        e = res["joint"].get("max_abs_error_rad")
+        if e is None or e > row.error_max_rad:
+            bad.append(f"max |e| {e} rad > {row.error_max_rad:.6g} rad")
+    if row.lag_max is not None and res["lag"] > row.lag_max:
+        bad.append(f"lag {res['lag']} cycles > {row.lag_max}")
+    res["problems"] = bad
+    res["passed"] = not bad
+
+
+def table(results):
+    lines = ["| row | fault | detection | reaction (exit, faults, drive at the end) | excursion after the fault | lag (late + missed) | bounds |",
+             "|---|---|---|---|---|---|---|"]
+    for r in results:
+        row = r["row"]
+        if row.kind == "kill":
+            det = f"run ended {r['ended_after_kill_s']:.3f} s after the kill" if r["ended_after_kill_s"] is not None else "-"
+        else:
+            det = f"{r['detect_cycles']} cycles (fault at {r['fault_cycle']})" if r["detect_cycles"] is not None else (
+                f"fault at {r['fault_cycle']}" if r["fault_cycle"] is not None else "none")
+        kinds = ", ".join(f"{x['kind']}@{x['first_cycle']}" for x in r["faults"]) or "no fault"
+        end = "disabled" if r["joint"].get("ended_disabled") else ("enabled" if r["joint"] else "?")
+        exc = f"{r['excursion_rad'] * 1e3:.2f} mrad" if r["excursion_rad"] is not None else "-"
+        verdict = "pass" if r["passed"] else "FAIL: " + "; ".join(r["problems"])
+        if row.needs:
+            verdict += f" (waits for {row.needs})"
+        lines.append(f"| {row.name} | {row.what} | {det} | exit {r['status']}, {kinds}, {end} | {exc} | {r['lag']} | {verdict} |")
+    return "\n".join(lines)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--build", default=os.path.join(ROOT, "build", "release"), help="the build folder")
+    ap.add_argument("--row", action="append", help="run only this row (repeatable)")
+    ap.add_argument("--out", help="folder for the runs (default: a temporary one, removed)")
+    ap.add_argument("--list", action="store_true", help="list the rows and exit")
+    a = ap.parse_args()
+    names = [r.name for r in ROWS]
+    if a.list:
+        for r in ROWS:
+            print(f"{r.name}: {r.what}" + (f" (waits for {r.needs})" if r.needs else ""))
+        return 0
+    for n in a.row or []:
+        if n not in names:
+            print(f"fault_matrix.py: --row {n}: no such row (rows: {', '.join(names)})", file=sys.stderr)
+            return 2
+    if not os.path.exists(os.path.join(a.build, "tools", "dservo", "dservo")):
+        print(f"fault_matrix.py: --build {a.build}: no tools/dservo/dservo there (build it first)", file=sys.stderr)
+        return 2
+    work = a.out or tempfile.mkdtemp(prefix="dservo-faults-")
+    rows = [r for r in ROWS if not a.row or r.name in a.row]
+    results = []
+    for r in rows:
+        res = run_row(r, a.build, work)
+        results.append(res)
+        if a.row:
+            print(f"{r.name}: {'pass' if res['passed'] else 'FAIL'}: " + ("; ".join(res["problems"]) or "every bound holds"))
+            print(f"  exit {res['status']}, faults {res['faults']}, detection {res['detect_cycles']} cycles / "
+                  f"{res['ended_after_kill_s']} s, excursion {res['excursion_rad']} rad, lag {res['lag']}")
+            if res["stderr"]:
+                print("  dservo run said: " + res["stderr"].replace("\n", "\n    "))
+    print(table(results))
+    if not a.out:
+        shutil.rmtree(work, ignore_errors=True)
+    return 0 if all(r["passed"] for r in results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
