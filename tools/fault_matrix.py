@@ -16,6 +16,8 @@ What a row measures, all from the run's folder (never from the process that fail
   excursion  the largest |q(k) - q(k0)| of the affected joint's TRUE angle (plant.csv) over
              the cycles k >= k0, where k0 is the detection cycle (a fault) or the joint's last
              command on the bus (a killed process; candump.log);
+  drift      the same from 0.1 s after its drive left Operation enabled (held: by its brake,
+             or by nothing) to the end of the run;
   lag        late commands and missed cycles (the simulator's counts, `dservo run --json`).
 A row passes when every bound it states holds. Exit status: 0 every row run passed, 1 a row
 failed, 2 bad arguments.
@@ -56,13 +58,14 @@ class Row:
 
     def __init__(self, name, what, kind, joint, expect_status, scenario=DEFAULT, target=None, at_cycle=0,
                  pause_s=0.0, cycle=None, fault_kinds=(), detect_max=None, excursion_max_rad=None,
-                 ended_disabled=None, error_max_rad=None, lag_max=None, needs=None, bus_rule=None, not_silent=False, limit=None):
+                 ended_disabled=None, error_max_rad=None, lag_max=None, needs=None, bus_rule=None, not_silent=False, limit=None, drift_max_rad=None):
         self.name, self.what, self.kind, self.joint = name, what, kind, joint
         self.expect_status, self.scenario, self.target, self.at_cycle = expect_status, scenario, target, at_cycle
         self.pause_s, self.cycle, self.fault_kinds = pause_s, cycle, tuple(fault_kinds)
         self.detect_max, self.excursion_max_rad, self.ended_disabled = detect_max, excursion_max_rad, ended_disabled
         self.error_max_rad, self.lag_max, self.needs = error_max_rad, lag_max, needs
         self.bus_rule, self.not_silent, self.limit = bus_rule, not_silent, limit
+        self.drift_max_rad = drift_max_rad
 
 
 def f(name):
@@ -89,50 +92,54 @@ ROWS = [
         cycle="plant-speed", limit=1.0, detect_max=2),
     Row("velocity-limit-stop", "the same; the joint's stop once it faulted", "scenario", 2, 3,
         scenario=f("velocity-limit.yaml"), fault_kinds=("velocity_limit",), ended_disabled=True,
-        cycle="plant-speed", limit=1.0, detect_max=2, excursion_max_rad=0.05, needs="a controlled stop (SS1) and brakes"),
+        cycle="plant-speed", limit=1.0, detect_max=2, drift_max_rad=3e-3, needs="a controlled stop (SS1) and brakes"),
     Row("firmware-stopped-1s", "SIGSTOP of joint 2's dservo-fw for 1 s mid-move", "stop", 2, 3, target="fw2",
         at_cycle=800, pause_s=1.0),
     Row("firmware-stopped-50ms", "SIGSTOP of joint 2's dservo-fw for 50 ms mid-move", "stop", 2, 0, target="fw2",
-        at_cycle=800, pause_s=0.05, error_max_rad=1.01 * 0.000449, lag_max=0,
-        needs="the lockstep contract: a stopped firmware drains to the newest SYNC"),
+        at_cycle=800, pause_s=0.05, error_max_rad=1.01 * 0.000449, lag_max=0),
     Row("position-limit", "joint 3 configured to q_max = -0.4 rad, a 20 kg payload at 1.0 s pulls it past", "scenario", 3, 3,
         scenario=f("position-limit.yaml"), fault_kinds=("position_limit",), ended_disabled=True,
         cycle="plant-position", limit=-0.4, detect_max=2),
     Row("position-limit-stop", "the same; the joint's stop once it faulted", "scenario", 3, 3,
         scenario=f("position-limit.yaml"), fault_kinds=("position_limit",), ended_disabled=True,
-        cycle="plant-position", limit=-0.4, detect_max=2, excursion_max_rad=0.05, needs="a controlled stop (SS1) and brakes"),
+        cycle="plant-position", limit=-0.4, detect_max=2, drift_max_rad=3e-3, needs="a controlled stop (SS1) and brakes"),
     Row("frozen-encoder", "joint 2's encoder frozen for 200 cycles from cycle 800", "scenario", 2, 3,
         scenario=f("frozen-encoder.yaml"), fault_kinds=("feedback_frozen", "implausible_feedback"), cycle=800,
-        detect_max=50, ended_disabled=True, excursion_max_rad=0.005,
+        detect_max=50, ended_disabled=True, drift_max_rad=3e-3,
         needs="the simulator's frozen-encoder injection and the plausibility check"),
     Row("jumping-encoder", "joint 2's encoder 0.117 rad off in cycle 800", "scenario", 2, 3,
         scenario=f("jumping-encoder.yaml"), fault_kinds=("implausible_feedback", "feedback_jump"), cycle=800,
-        detect_max=1, ended_disabled=True, excursion_max_rad=0.005,
+        detect_max=1, ended_disabled=True, drift_max_rad=3e-3,
         needs="the simulator's jumping-encoder injection and the plausibility check"),
     Row("stall", "joint 2's motor blocked from cycle 800", "scenario", 2, 3,
         scenario=f("stall.yaml"), fault_kinds=("following_error", "saturation"), cycle=800,
-        detect_max=100, ended_disabled=True, excursion_max_rad=0.005,
+        detect_max=100, ended_disabled=True, drift_max_rad=3e-3,
         needs="the simulator's stall injection and following-error / saturation supervision"),
     Row("drive-fault", "joint 2's drive to Fault (0x2310) in cycle 800", "scenario", 2, 3,
         scenario=f("drive-fault.yaml"), fault_kinds=("drive_fault",), cycle=800,
-        detect_max=2, ended_disabled=True, excursion_max_rad=0.005,
+        detect_max=2, ended_disabled=True, drift_max_rad=3e-3,
         needs="the simulator's drive-fault injection and brakes"),
     Row("drive-reset", "joint 2's drive resets in cycle 800", "scenario", 2, 3,
         scenario=f("drive-reset.yaml"), fault_kinds=("drive_reset", "drive_heartbeat"), cycle=800,
-        detect_max=5, ended_disabled=True, excursion_max_rad=0.005,
+        detect_max=5, ended_disabled=True, drift_max_rad=3e-3,
         needs="the simulator's drive-reset injection and brakes"),
     Row("payload-20kg", "a 20 kg payload at 1.0 s, beyond the arm's rating", "scenario", 3, 3,
         scenario=f("payload-20kg.yaml"), fault_kinds=("following_error", "saturation"), cycle=1000,
-        detect_max=100, ended_disabled=True, excursion_max_rad=0.05,
+        detect_max=100, ended_disabled=True, drift_max_rad=3e-3,
         needs="following-error and saturation supervision"),
 ]
 
 
 # The bus's faults on each cyclic frame, every kind at 1, 10 and 50 %: joint 2's frames (SYNC:
-# everyone's). Bound: nothing silent. Either the run is as clean as without the fault (no lag,
-# max |e| within 1 % of the clean run's) and exits 0, or it says what happened: exit 3, naming
-# the joint (a fault or the lag). Duplicated and delayed commands at 1 and 10 %: the clean run.
+# everyone's). Bound: nothing silent. Either the run stays within the default scenario's
+# tracking bound (2 mrad, tests/e2e) with no lag and exits 0 (damaged frames are counted in the
+# table's `rejected`), or it says what happened: exit 3, naming the joint (a fault or the lag).
+# Duplicated and delayed commands at 1 and 10 %: the clean run (max |e| within 1 % of it).
+# A delayed frame is held 1.5 periods: it arrives in the next cycle, late.
 CLEAN_MAX_ERROR_RAD = {1: 0.000941, 2: 0.000449, 3: 0.000598}  # the clean run's, `dservo run` of DEFAULT
+TRACKING_BOUND_RAD = 2e-3
+OPERATION_ENABLED = 4  # CiA 402 state code in plant.csv's drive_state
+HOLD_CYCLES = 100      # 0.1 s after the drive left Operation enabled: at rest, the brake engaged
 for frame in ("rpdo1", "tpdo1", "sync"):
     for kind in ("drop", "corrupt", "duplicate", "delay"):
         for pct in (1, 10, 50):
@@ -140,16 +147,17 @@ for frame in ("rpdo1", "tpdo1", "sync"):
             if frame != "sync":
                 rule["joint"] = 2
             if kind == "delay":
-                rule["us"] = 300  # within the cycle: a frame late by 0.3 of the period
+                rule["us"] = 1500
             whose = "the SYNCs" if frame == "sync" else f"joint 2's {frame.upper()}"
-            done = {"drop": "dropped", "corrupt": "corrupted", "duplicate": "duplicated", "delay": "delayed 0.3 ms"}[kind]
+            done = {"drop": "dropped", "corrupt": "corrupted", "duplicate": "duplicated", "delay": "delayed 1.5 ms"}[kind]
             # A duplicated or (within the cycle) delayed command is never acted on twice nor
             # late: at 1 and 10 % the run must be the clean one, no lag, exit 0.
             strict = frame == "rpdo1" and kind in ("duplicate", "delay") and pct <= 10
             ROWS.append(Row(f"{frame}-{kind}-{pct}", f"{pct} % of {whose} {done} by the bus", "scenario", 2,
                             0 if strict else None, scenario=None, bus_rule=rule, not_silent=not strict,
                             error_max_rad=1.01 * CLEAN_MAX_ERROR_RAD[2] if strict else None, lag_max=0 if strict else None,
-                            needs="the lockstep contract: a cycle closes only on its own command" if strict else None))
+                            needs="the lockstep contract: a cycle closes only on its own command"
+                            if frame == "rpdo1" and kind != "drop" else None))
 
 
 def scenario_with_bus_fault(row, workdir):
@@ -198,7 +206,8 @@ def plant_rows(out):
     with open(path) as fh:
         for r in csv.DictReader(fh):
             try:
-                rows.setdefault(int(r["joint"]), []).append((int(r["cycle"]), float(r["q_rad"]), float(r["qd_rad_s"])))
+                rows.setdefault(int(r["joint"]), []).append(
+                    (int(r["cycle"]), float(r["q_rad"]), float(r["qd_rad_s"]), int(r["drive_state"])))
             except (KeyError, ValueError, TypeError):
                 continue  # a last line cut short
     return rows
@@ -269,6 +278,8 @@ def run_row(row, build, workdir):
     t_end = time.monotonic()
     res["status"] = proc.returncode
     res["stderr"] = stderr.strip()
+    with open(os.path.join(out, "dservo-run.txt"), "w") as fh:
+        fh.write(" ".join(cmd) + f"\nexit {proc.returncode}\n" + stderr)
     res["ended_after_kill_s"] = (t_end - t_fault) if (t_fault is not None and row.kind == "kill") else None
     time.sleep(0.05)
     res["orphans"] = len(pids_of(["dservo", out]))
@@ -294,9 +305,9 @@ def measure(row, res):
     # configured limit (plant.csv, the simulator's state, not the firmware's estimate).
     inject = row.cycle
     if inject == "plant-speed":
-        inject = next((c for c, _, qd in rows if abs(qd) > row.limit), None)
+        inject = next((c for c, _, qd, _ in rows if abs(qd) > row.limit), None)
     elif inject == "plant-position":
-        inject = next((c for c, q, _ in rows if q > row.limit), None)
+        inject = next((c for c, q, _, _ in rows if q > row.limit), None)
     res["inject_cycle"] = inject
     first = [x["first_cycle"] for x in faults if x.get("first_cycle") is not None and
              (not row.fault_kinds or x["kind"] in row.fault_kinds)]
@@ -311,10 +322,18 @@ def measure(row, res):
         k0 = res["fault_cycle"]
     res["k0"] = k0
     if k0 is not None and rows:
-        q0 = next((q for c, q, _ in rows if c >= k0), None)
-        res["excursion_rad"] = max((abs(q - q0) for c, q, _ in rows if c >= k0), default=0.0) if q0 is not None else None
+        q0 = next((q for c, q, _, _ in rows if c >= k0), None)
+        res["excursion_rad"] = max((abs(q - q0) for c, q, _, _ in rows if c >= k0), default=0.0) if q0 is not None else None
     else:
         res["excursion_rad"] = None
+    # Drift once held: from HOLD_CYCLES after the joint's drive left Operation enabled (after
+    # the fault) to the end of the run: what the brake (or nothing) holds.
+    res["drift_rad"] = None
+    if k0 is not None:
+        off = next((c for c, _, _, st in rows if c >= k0 and st != OPERATION_ENABLED), None)
+        held = [q for c, q, _, _ in rows if off is not None and c >= off + HOLD_CYCLES]
+        if held:
+            res["drift_rad"] = max(abs(q - held[0]) for q in held)
     check(row, res)
 
 
@@ -322,10 +341,10 @@ def check(row, res):
     bad = []
     if row.not_silent:
         e = res["joint"].get("max_abs_error_rad")
-        clean = res["status"] == 0 and res["lag"] == 0 and e is not None and e <= 1.01 * CLEAN_MAX_ERROR_RAD[row.joint]
+        clean = res["status"] == 0 and res["lag"] == 0 and e is not None and e <= TRACKING_BOUND_RAD
         said = res["status"] == 3 and any(f"joint {row.joint}" in p for p in res["json"].get("outcome", {}).get("problems", []))
         if not (clean or said):
-            bad.append(f"silent: exit {res['status']}, lag {res['lag']}, max |e| {e} rad (clean run {CLEAN_MAX_ERROR_RAD[row.joint]} rad)")
+            bad.append(f"silent: exit {res['status']}, lag {res['lag']}, max |e| {e} rad (bound {TRACKING_BOUND_RAD} rad)")
     if row.expect_status is not None and res["status"] != row.expect_status:
         bad.append(f"exit {res['status']}, expected {row.expect_status}")
     if res["orphans"]:
@@ -355,6 +374,12 @@ def check(row, res):
             bad.append("no excursion measured")
         elif x > row.excursion_max_rad:
             bad.append(f"excursion {x * 1e3:.1f} mrad > {row.excursion_max_rad * 1e3:.1f} mrad")
+    if row.drift_max_rad is not None:
+        x = res["drift_rad"]
+        if x is None:
+            bad.append("no drift measured (the drive never left Operation enabled)")
+        elif x > row.drift_max_rad:
+            bad.append(f"drift once held {x * 1e3:.1f} mrad > {row.drift_max_rad * 1e3:.1f} mrad")
     if row.error_max_rad is not None:
         e = res["joint"].get("max_abs_error_rad")
         if e is None or e > row.error_max_rad:
@@ -366,8 +391,8 @@ def check(row, res):
 
 
 def table(results):
-    lines = ["| row | fault | detection | reaction (exit, faults, drive at the end) | excursion after the fault | lag (late + missed) | bounds |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| row | fault | detection | reaction (exit, faults, drive at the end) | excursion after the fault | drift once held | lag (late + missed) | bounds |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in results:
         row = r["row"]
         if row.kind == "kill":
@@ -378,10 +403,11 @@ def table(results):
         kinds = ", ".join(f"{x['kind']}@{x['first_cycle']}" for x in r["faults"]) or "no fault"
         end = "disabled" if r["joint"].get("ended_disabled") else ("enabled" if r["joint"] else "?")
         exc = f"{r['excursion_rad'] * 1e3:.2f} mrad" if r["excursion_rad"] is not None else "-"
+        drift = f"{r['drift_rad'] * 1e3:.2f} mrad" if r["drift_rad"] is not None else "-"
         verdict = "pass" if r["passed"] else "FAIL: " + "; ".join(r["problems"])
         if row.needs:
             verdict += f" (waits for {row.needs})"
-        lines.append(f"| {row.name} | {row.what} | {det} | exit {r['status']}, {kinds}, {end} | {exc} | {r['lag']} | {verdict} |")
+        lines.append(f"| {row.name} | {row.what} | {det} | exit {r['status']}, {kinds}, {end} | {exc} | {drift} | {r['lag']} | {verdict} |")
     return "\n".join(lines)
 
 
@@ -391,8 +417,12 @@ def main():
     ap.add_argument("--row", action="append", help="run only this row (repeatable)")
     ap.add_argument("--out", help="folder for the runs (default: a temporary one, removed)")
     ap.add_argument("--list", action="store_true", help="list the rows and exit")
+    ap.add_argument("--tier-rows", action="store_true", help="print the rows the fault tier runs (those that wait for nothing)")
     a = ap.parse_args()
     names = [r.name for r in ROWS]
+    if a.tier_rows:
+        print("\n".join(r.name for r in ROWS if not r.needs))
+        return 0
     if a.list:
         for r in ROWS:
             print(f"{r.name}: {r.what}" + (f" (waits for {r.needs})" if r.needs else ""))

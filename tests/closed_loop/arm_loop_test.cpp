@@ -188,9 +188,10 @@ TEST(ArmLoop, TrackingErrorOnTheCoupledArmIsTheDisturbanceResponseOf17) {
       worst = std::fmax(worst, std::fabs(err - th));
       peak = std::fmax(peak, std::fabs(err));
     }
-    // Within 10% of the peak error: the rest is encoder quantization, the 1 ms sampling and
-    // the zero-order hold, which (17) does not contain.
-    EXPECT_LT(worst, 0.10 * peak) << "joint " << i + 1 << " worst " << worst << " peak " << peak;
+    // Within 2.5% of the peak error (measured 1.70% and 2.11%, deterministic): the rest is
+    // encoder quantization, the 1 ms sampling and the zero-order hold, which (17) does not
+    // contain.
+    EXPECT_LT(worst, 0.025 * peak) << "joint " << i + 1 << " worst " << worst << " peak " << peak;
     std::printf("joint %d: peak error %.4g rad (motor side), |simulated - (17)| <= %.2f%% of it\n", i + 1, peak,
                 100 * worst / peak);
     EXPECT_GT(peak, 1e-3);

@@ -121,7 +121,9 @@ double final_q(const std::string& csv) {
 
 }  // namespace
 
-TEST_F(SimRun, LockstepJointReachesItsTargetUnderStandInControlAndHeldJointStaysStill) {
+// The held joint (2) is only listed here: plant.csv has rows of the driven joints alone, so
+// whether it stays still is checked in one process (tests/drive/locked_joints_test.cpp).
+TEST_F(SimRun, LockstepJointReachesItsTargetUnderStandInControlAndHeldJointIsListed) {
   run_pair("a", "lockstep", "3");
   const auto js = summary("a");
   EXPECT_EQ(js["mode"], "lockstep");
