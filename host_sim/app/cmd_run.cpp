@@ -175,6 +175,11 @@ Runner add_run_command(CLI::App& app) {
   auto a = std::make_shared<RunArgs>();
   CLI::App* sub = app.add_subcommand(
       "run", "Run the plant on a CAN bus: one emulated CiA 402 drive per driven joint");
+  sub->footer(
+      "Exit status: 0 every cycle ran and every drive came through clean (or SIGINT/SIGTERM stopped it),\n"
+      "3 every cycle ran but a drive faulted, a cycle closed without its command (lockstep) or without a\n"
+      "new one (realtime), or a drive ended outside Operation enabled (one line per joint on stderr),\n"
+      "2 bad input, 1 the bus or a controller failed.");
   sub->add_option("--model", a->model, "Model file (YAML)")->required();
   sub->add_option("--bus", a->bus, "Bus spec: loopback:NAME, socketcan:IF, inproc:NAME")
       ->required();
