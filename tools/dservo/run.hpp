@@ -84,6 +84,7 @@ struct RunResult {
   bool sim_summary = false, interrupted = false;
   std::string mode, bus, out_dir;
   ProcessFailure failure;
+  std::vector<std::string> notes;  // firmware that exited by itself as the run ended
   Outcome outcome;
 };
 

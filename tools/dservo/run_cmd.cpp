@@ -39,6 +39,9 @@ using Clock = std::chrono::steady_clock;
 // ended disabled (host_sim/README.md): the run is complete, dservo run judges it.
 constexpr int kSimJointFailed = 3;
 
+// How long a firmware that exited by itself waits to be called the end of the run (below).
+constexpr double kEndGrace_s = 0.3;
+
 std::string find_program(const std::string& name, const std::string& subdir) {
   // Beside dservo in the build tree (tools/dservo/..), or on PATH.
   const fs::path here = self_dir();
@@ -255,7 +258,7 @@ RunResult run_scenario(const RunOptions& o) {
   // Watch every process until the simulator has run the scenario. Any other that ends first,
   // or a simulator that ends in any other way, is a failure of the run: noticed within a few
   // milliseconds, every other process stopped at once.
-  double last_progress = 0;
+  double last_progress = 0, first_exit_s = -1;
   Child* failed = nullptr;
   bool completed = false;
   for (;;) {
@@ -271,6 +274,32 @@ RunResult run_scenario(const RunOptions& o) {
     const bool sim_running = sim.running();
     const bool sim_done = !sim_running && sim.term_signal() == 0 && (sim.status() == 0 || sim.status() == kSimJointFailed);
     failed = first_failure(p, sim_done);
+    // A firmware that exits by itself (not by a signal) may be ending with the run: its own
+    // supervision notices the last SYNC's silence while the simulator is still writing its
+    // files. Give the simulator kEndGrace_s to finish; if it does, the run is complete (the
+    // firmware's faults are then judged by their cycles), else the firmware failed it.
+    bool only_firmware_exits = failed != nullptr;
+    for (std::size_t i = 0; i < p.all.size(); ++i) {
+      if (i == p.sim || p.all[i].running()) continue;
+      only_firmware_exits &= i >= p.first_fw && p.all[i].term_signal() == 0;
+    }
+    if (only_firmware_exits && (sim_running || sim_done)) {
+      if (first_exit_s < 0) first_exit_s = el;
+      if (sim_done) {
+        for (std::size_t i = p.first_fw; i < p.all.size(); ++i) {
+          if (!p.all[i].running()) {
+            result.notes.push_back(fmt::format("{} ({}, pid {}) {} at the end of the run, {:.3f} s before the simulator", p.all[i].role(),
+                                               p.all[i].name(), p.all[i].started_pid(), p.all[i].how_it_ended(), el - first_exit_s));
+          }
+        }
+        completed = true;
+        break;
+      }
+      if (el - first_exit_s < kEndGrace_s) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+        continue;
+      }
+    }
     if (failed != nullptr) {
       // A simulator that exited by itself because its bus went away names the broker's death,
       // not its own, when the broker is gone too.
@@ -279,7 +308,7 @@ RunResult run_scenario(const RunOptions& o) {
       result.failure.who = fmt::format("{} ({}, pid {})", failed->role(), failed->name(), failed->started_pid());
       result.failure.how = failed->how_it_ended();
       result.failure.log_file = failed->log_file();
-      result.failure.at_s = el;
+      result.failure.at_s = first_exit_s >= 0 ? first_exit_s : el;  // when it ended, not when the grace ran out
       break;
     }
     if (sim_done) {

@@ -56,6 +56,7 @@ std::string format_outcome(const RunResult& r) {
     if (!f.last_words.empty()) t += fmt::format("  its last words ({}): {}\n", f.log_file, f.last_words);
     for (const std::string& o : f.others) t += "  then " + o + "\n";
   }
+  for (const std::string& n : r.notes) t += "dservo run: note: " + n + "\n";
   for (const std::string& p : r.outcome.problems) t += "dservo run: " + p + "\n";
   if (!r.outcome.met.empty() && r.outcome.status == kRunOk) {
     t += "dservo run: the outcome the scenario expects:";
@@ -115,6 +116,7 @@ nlohmann::json to_json(const RunResult& r) {
   out["status"] = r.outcome.status;
   out["problems"] = r.outcome.problems;
   out["expected_and_met"] = r.outcome.met;
+  out["notes"] = r.notes;
   if (r.failure.failed) {
     out["process_failure"] = nlohmann::ordered_json{{"who", r.failure.who},         {"how", r.failure.how},
                                                     {"at_s", r.failure.at_s},       {"stopped_s", r.failure.stopped_s},
