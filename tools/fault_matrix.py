@@ -341,7 +341,8 @@ def check(row, res):
     bad = []
     if row.not_silent:
         e = res["joint"].get("max_abs_error_rad")
-        clean = res["status"] == 0 and res["lag"] == 0 and e is not None and e <= TRACKING_BOUND_RAD
+        # The row is about joint 2: exit 3 for another joint's problem alone does not make it silent.
+        clean = res["status"] in (0, 3) and res["lag"] == 0 and not res["faults"] and e is not None and e <= TRACKING_BOUND_RAD
         said = res["status"] == 3 and any(f"joint {row.joint}" in p for p in res["json"].get("outcome", {}).get("problems", []))
         if not (clean or said):
             bad.append(f"silent: exit {res['status']}, lag {res['lag']}, max |e| {e} rad (bound {TRACKING_BOUND_RAD} rad)")
