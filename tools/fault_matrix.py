@@ -282,7 +282,9 @@ def run_row(row, build, workdir):
         fh.write(" ".join(cmd) + f"\nexit {proc.returncode}\n" + stderr)
     res["ended_after_kill_s"] = (t_end - t_fault) if (t_fault is not None and row.kind == "kill") else None
     time.sleep(0.05)
-    res["orphans"] = len(pids_of(["dservo", out]))
+    # Every process the run started: the simulator and the firmware name `out`, the broker
+    # names the bus after dservo run's pid.
+    res["orphans"] = len(set(pids_of(["dservo", out]) + pids_of(["dservo-canbus", f"dservo-{proc.pid} "])))
     try:
         res["json"] = json.loads(stdout[stdout.index("{"):])
     except ValueError:
