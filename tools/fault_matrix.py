@@ -324,8 +324,10 @@ def measure(row, res):
         k0 = res["fault_cycle"]
     res["k0"] = k0
     if k0 is not None and rows:
-        q0 = next((q for c, q, _, _ in rows if c >= k0), None)
-        res["excursion_rad"] = max((abs(q - q0) for c, q, _, _ in rows if c >= k0), default=0.0) if q0 is not None else None
+        after = [q for c, q, _, _ in rows if c >= k0]
+        # No plant cycle at or after k0: the plant did not run on once the joint's last command
+        # came (lockstep: it waits for every joint), so nothing moved.
+        res["excursion_rad"] = max(abs(q - after[0]) for q in after) if after else 0.0
     else:
         res["excursion_rad"] = None
     # Drift once held: from HOLD_CYCLES after the joint's drive left Operation enabled (after
