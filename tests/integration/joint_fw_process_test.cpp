@@ -130,7 +130,11 @@ TEST_F(JointFwProcesses, LockstepRunTracksAndIsBitIdenticalTwice) {
   EXPECT_EQ(a.fw.at("allocations_after_start"), 0);
   EXPECT_EQ(b.fw.at("allocations_after_start"), 0);
   EXPECT_GT(a.fw.at("running_cycles"), 1200);
-  EXPECT_LT(a.fw.at("max_abs_error_rad"), 5e-3);
+  // Lockstep is deterministic (bit-identical above): 1e-4 against the measured 2.79e-5
+  // (2026-12-15), not 5e-3.
+  std::printf("lockstep: max_abs_error_rad=%g final_error_rad=%g\n", a.fw.at("max_abs_error_rad"),
+              a.fw.at("final_error_rad"));
+  EXPECT_LT(a.fw.at("max_abs_error_rad"), 1e-4);
   EXPECT_LT(std::abs(a.fw.at("final_error_rad")), 1e-4);
   EXPECT_NEAR(a.drive.at("q_final_rad"), 0.5, 1e-3);
   EXPECT_EQ(a.fw.at("frames_rejected.total"), 0);
