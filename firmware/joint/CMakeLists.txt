@@ -5,6 +5,8 @@ add_library(dservo_joint STATIC
   src/states.cpp
   src/config_check.cpp
   src/supervisor.cpp
+  src/motion_supervisor.cpp
+  src/safe_stop.cpp
   src/bringup.cpp
   src/control_step.cpp
   src/joint.cpp)

@@ -300,14 +300,28 @@ TEST(JointNmt, StopSilencesPdosStartRestartsTheSequence) {
   in.push_back(nmt_frame(0x02, 0x41));  // cansend vcan0 000#0241
   const std::size_t mark = r.sent.size();
   r.step(in);
+  // With the loop closed the stop comes first: a controlled stop (the joint is at rest, so
+  // it ends after rest_cycles), torque off by disable operation, then NMT stop.
+  EXPECT_EQ(r.joint.phase(), Phase::kStopping);
+  EXPECT_EQ(r.joint.nmt_state(), dp::nmt::NodeState::kOperational);
   r.run(300);
   EXPECT_EQ(r.joint.nmt_state(), dp::nmt::NodeState::kStopped);
   EXPECT_EQ(r.joint.node_view(), NodeView::kStopped);
-  EXPECT_TRUE(r.sent_since(mark, 0x201).empty());  // not one RPDO1 after the stop
-  // The drive was sent to pre-operational (it leaves Operation enabled).
+  EXPECT_EQ(r.joint.counters().nmt_stops, 1u);
+  EXPECT_EQ(r.joint.counters().stops_at_rest, 1u);
+  // RPDO1s only until the NMT stop took effect, the last one disable operation.
   const auto nmts = r.sent_since(mark, 0x000);
   ASSERT_EQ(nmts.size(), 1u);
   EXPECT_EQ(nmts[0].data[0], 0x80);
+  std::size_t last_rpdo = 0, nmt_at = 0;
+  for (std::size_t i = mark; i < r.sent.size(); ++i) {
+    if (r.sent[i].id == 0x201) last_rpdo = i;
+    if (r.sent[i].id == 0x000 && nmt_at == 0) nmt_at = i;
+  }
+  ASSERT_GT(last_rpdo, 0u);
+  EXPECT_LT(last_rpdo, nmt_at);  // not one RPDO1 after the stop
+  EXPECT_EQ(r.sent[last_rpdo].data[2] | (r.sent[last_rpdo].data[3] << 8),
+            dp::cia402::cw::kCmdDisableOperation);
   EXPECT_EQ(r.drive.nmt.state, dp::nmt::NodeState::kPreOperational);
   // Heartbeats go on, reporting Stopped.
   const auto hb = r.sent_since(mark, 0x741);
@@ -330,6 +344,8 @@ TEST(JointNmt, CommandsForOtherNodesAreIgnoredBroadcastIsObeyed) {
   in = r.drive.produce();
   in.push_back(nmt_frame(0x80, 0x00));  // all nodes: pre-operational
   r.step(in);
+  EXPECT_EQ(r.joint.phase(), Phase::kStopping);  // a controlled stop first
+  r.run(50);
   EXPECT_EQ(r.joint.nmt_state(), dp::nmt::NodeState::kPreOperational);
   EXPECT_EQ(r.joint.node_view(), NodeView::kPreOperational);
 }

@@ -151,6 +151,89 @@ class Reader {
   std::string file_;
 };
 
+// `supervision`, `fault_reactions` and `stop` (firmware/app/README.md, "Supervision and fault
+// reactions"); defaults in joint::SupervisionConfig and joint::StopConfig, the following-error
+// window's by `feedforward`.
+void read_supervision(Reader& r, const YAML::Node& root, joint::JointConfig& c) {
+  joint::SupervisionConfig& v = c.supervision;
+  v.following_error_window_rad = c.servo.feedforward ? range::kFollowingErrorWindowFeedforward_rad
+                                                     : range::kFollowingErrorWindowNoFeedforward_rad;
+  if (root["supervision"]) {
+    const YAML::Node n = root["supervision"];
+    r.keys(n, "supervision",
+           {"following_error", "saturation_ms", "position_step_factor", "frozen", "sync_lost_periods"});
+    if (n["following_error"]) {
+      const YAML::Node f = n["following_error"];
+      r.keys(f, "supervision.following_error", {"window_rad", "time_ms"});
+      v.following_error_window_rad = r.number(f, "supervision.following_error", "window_rad",
+                                              range::kFollowingErrorWindow_rad, "rad",
+                                              v.following_error_window_rad);
+      v.following_error_time_s = 1e-3 * r.number(f, "supervision.following_error", "time_ms",
+                                                 range::kSupervisionTime_ms, "ms",
+                                                 1e3 * v.following_error_time_s);
+    }
+    v.saturation_time_s = 1e-3 * r.number(n, "supervision", "saturation_ms",
+                                          range::kSupervisionTime_ms, "ms", 1e3 * v.saturation_time_s);
+    v.position_step_factor = r.number(n, "supervision", "position_step_factor",
+                                      range::kPositionStepFactor, "", v.position_step_factor);
+    if (n["frozen"]) {
+      const YAML::Node f = n["frozen"];
+      r.keys(f, "supervision.frozen", {"cycles", "reference_counts", "velocity_counts"});
+      v.frozen_cycles = static_cast<uint32_t>(
+          r.integer(f, "supervision.frozen", "cycles", 2, 1000000, static_cast<long>(v.frozen_cycles)));
+      v.frozen_reference_counts = static_cast<uint32_t>(r.integer(
+          f, "supervision.frozen", "reference_counts", 1, 1000000000, static_cast<long>(v.frozen_reference_counts)));
+      v.frozen_velocity_counts = static_cast<uint32_t>(r.integer(
+          f, "supervision.frozen", "velocity_counts", 1, 1000000000, static_cast<long>(v.frozen_velocity_counts)));
+    }
+    v.sync_lost_periods = static_cast<uint32_t>(
+        r.integer(n, "supervision", "sync_lost_periods", 2, 1000000, static_cast<long>(v.sync_lost_periods)));
+  }
+  if (root["fault_reactions"]) {
+    const YAML::Node n = root["fault_reactions"];
+    std::set<std::string> kinds;
+    for (std::size_t i = 1; i < joint::kFaultKinds; ++i) {
+      kinds.insert(joint::to_string(static_cast<joint::FaultKind>(i)));
+    }
+    r.keys(n, "fault_reactions", kinds);
+    std::string ss1_kinds;
+    for (std::size_t i = 1; i < joint::kFaultKinds; ++i) {
+      const auto k = static_cast<joint::FaultKind>(i);
+      if (joint::ss1_allowed(k)) ss1_kinds += (ss1_kinds.empty() ? "" : ", ") + std::string(joint::to_string(k));
+    }
+    for (std::size_t i = 1; i < joint::kFaultKinds; ++i) {
+      const auto k = static_cast<joint::FaultKind>(i);
+      const char* name = joint::to_string(k);
+      const YAML::Node e = n[name];
+      if (!e.IsDefined() || e.IsNull()) continue;
+      const std::string field = std::string("fault_reactions.") + name;
+      const std::string v_text = e.IsScalar() ? e.Scalar() : std::string();
+      if (!e.IsScalar() || (v_text != "ss1" && v_text != "sto")) {
+        r.fail(e, field, "'" + text_of(e) + "' is not one of ss1, sto");
+      }
+      if (v_text == "ss1" && !joint::ss1_allowed(k)) {
+        r.fail(e, field,
+               "ss1 needs valid feedback to ramp on; this fault has none: only sto (ss1 is "
+               "allowed for " + ss1_kinds + ")");
+      }
+      c.reactions[i] = v_text == "ss1" ? joint::FaultReaction::kSs1 : joint::FaultReaction::kSto;
+    }
+  }
+  if (root["stop"]) {
+    const YAML::Node n = root["stop"];
+    joint::StopConfig& s = c.stop;
+    r.keys(n, "stop",
+           {"deceleration_rad_s2", "jerk_rad_s3", "timeout_s", "rest_velocity_rad_s", "rest_cycles"});
+    s.deceleration_rad_s2 = r.number(n, "stop", "deceleration_rad_s2",
+                                     range::kStopDeceleration_rad_s2, "rad/s^2", s.deceleration_rad_s2);
+    s.jerk_rad_s3 = r.number(n, "stop", "jerk_rad_s3", range::kStopJerk_rad_s3, "rad/s^3", s.jerk_rad_s3);
+    s.timeout_s = r.number(n, "stop", "timeout_s", range::kStopTimeout_s, "s", s.timeout_s);
+    s.rest_velocity_rad_s = r.number(n, "stop", "rest_velocity_rad_s", range::kRestVelocity_rad_s,
+                                     "rad/s", s.rest_velocity_rad_s);
+    s.rest_cycles = static_cast<uint32_t>(r.integer(n, "stop", "rest_cycles", 1, 100000, static_cast<long>(s.rest_cycles)));
+  }
+}
+
 std::string dir_of(const std::string& path) {
   const auto p = path.find_last_of('/');
   return p == std::string::npos ? std::string() : path.substr(0, p + 1);
@@ -194,7 +277,10 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
             "trajectory",
             "lockstep",
             "autostart",
-            "scalar"});
+            "scalar",
+            "supervision",
+            "fault_reactions",
+            "stop"});
     a.scalar = r.choice(root, "", "scalar", {"double", "float", "fixed"}, "double");
     c.joint = static_cast<uint8_t>(r.integer(root, "", "joint", 1, 6, 1, true));
     c.controller_node_id = protocol::controller_node_id(c.joint);
@@ -411,6 +497,7 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
           r.number(ls, "lockstep", "feedback_wait_ms", 1, 10000, "ms", 100.0);
       a.sync_overflow = static_cast<int>(r.integer(ls, "lockstep", "sync_overflow", 2, 240, 240));
     }
+    read_supervision(r, root, c);
     c.disturbance_Nm = a.disturbance_Nm.empty() ? nullptr : a.disturbance_Nm.data();
     c.disturbance_count = a.disturbance_Nm.size();
     // The library's own check (and the control core's): the last word on consistency, with

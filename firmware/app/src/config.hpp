@@ -49,6 +49,19 @@ inline constexpr Range kI_m_kg_m2{1e-9, 1e3};
 inline constexpr Range kGearRatioMagnitude{1e-3, 1e4};
 inline constexpr Range kB_avg_kg_m2{0, 1e6};
 inline constexpr Range kG_v{1e-6, 1e6};
+// Supervision and the controlled stop (joint side).
+inline constexpr Range kFollowingErrorWindow_rad{1e-6, 1e3};
+inline constexpr Range kSupervisionTime_ms{0, 60000};
+inline constexpr Range kPositionStepFactor{1, 1000};
+inline constexpr Range kStopDeceleration_rad_s2{1e-3, 1e5};
+inline constexpr Range kStopJerk_rad_s3{1e-3, 1e7};
+inline constexpr Range kStopTimeout_s{1e-3, 600};
+inline constexpr Range kRestVelocity_rad_s{0, 1e3};
+// The default following-error window: a loop with the feedforward tracks within a small
+// fraction of it; one without lags by design (the shipped scenarios without feedforward lag by
+// up to 0.60 rad: textbook-tra4-a-noff), so its default is wider.
+inline constexpr double kFollowingErrorWindowFeedforward_rad = 0.25;
+inline constexpr double kFollowingErrorWindowNoFeedforward_rad = 1.0;
 }  // namespace range
 
 struct AppConfig {

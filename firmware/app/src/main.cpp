@@ -61,13 +61,14 @@ class FwRun {
       lc.feedback_wait_ms = cfg_.lockstep_feedback_wait_ms;
       lc.sync_overflow = static_cast<uint32_t>(cfg_.sync_overflow);
       app::LockstepRunner<S> loop(port_, clock_, lc);
-      loop.run(ctl);
+      end_ = loop.run(ctl);
     } else {
       app::RealtimeRunner<S> loop(port_, clock_);
-      loop.run(ctl);
+      end_ = loop.run(ctl);
       wake_ = loop.wake_latency();  // realtime only: the loop's wake-up latency
     }
     // Orderly stop: disable the drive (controlword 0, zero command), then report.
+    final_reaction_ = joint_.reaction();
     port_.shut_down();
     allocations_.stop();
     telemetry_.close();
@@ -76,13 +77,37 @@ class FwRun {
 
   void write_summary(const std::string& path) const {
     const joint::Joint<S>& j = joint_;
-    app::write_summary(app::make_summary(cfg_.joint, opt_.lockstep, j.counters(), j.fault(),
-                                         j.phase(), port_.stats(), wake_, allocations_.count()),
+    app::FwEnd end;
+    end.final_fault = j.fault();
+    end.final_phase = j.phase();
+    end.final_reaction = final_reaction_;
+    end.stops = &j.stops();
+    end.peaks = j.supervision_peaks();
+    end.run_end = app::to_string(end_);
+    app::write_summary(app::make_summary(cfg_.joint, opt_.lockstep, j.counters(), end,
+                                         port_.stats(), wake_, allocations_.count()),
                        path);
     char line[256];
     if (buslink::describe(port_.rejected(), line, sizeof line) > 0) {
       std::fprintf(stderr, "dservo-fw: %s\n", line);
     }
+  }
+
+  // A loss (SYNC, bus) ends the process with status 5, the fault named on stderr.
+  int exit_status() const {
+    if (!app::is_loss(end_)) return 0;
+    const joint::JointConfig& c = cfg_.joint;
+    const bool sync = end_ == app::RunEnd::kSyncLost;
+    std::fprintf(stderr,
+                 "dservo-fw: joint %u: fault %s in cycle %u: %s; the drive was commanded torque "
+                 "off (controlword 0x0000); exit status 5\n",
+                 static_cast<unsigned>(c.joint), sync ? "sync_lost" : "bus_lost",
+                 joint_.counters().fault_first_cycle[static_cast<std::size_t>(
+                     sync ? joint::FaultKind::kSyncLost : joint::FaultKind::kBusLost)],
+                 sync ? "no SYNC for supervision.sync_lost_periods periods of the wall clock "
+                        "(the SYNC producer is gone)"
+                      : "the CAN bus reported itself disconnected");
+    return 5;
   }
 
  private:
@@ -94,6 +119,8 @@ class FwRun {
   app::JointPort<S> port_;
   hal::LatencyStats wake_{};
   alloc_count::Window allocations_;
+  app::RunEnd end_ = app::RunEnd::kStopped;
+  joint::ReactionState final_reaction_ = joint::ReactionState::kNone;
 };
 
 template <class S>
@@ -102,7 +129,7 @@ int run_joint(const app::Options& o, const app::AppConfig& cfg, hal::CanBus& bus
   const int rc = run.run();
   if (rc != 0) return rc;
   run.write_summary(o.summary);
-  return 0;
+  return run.exit_status();
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
 #include "dservo/app/summary.hpp"
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <nlohmann/json.hpp>
@@ -18,8 +19,8 @@ double three_decimals(double us) {
 }  // namespace
 
 FwSummary make_summary(const joint::JointConfig& cfg, bool lockstep, const joint::Counters& c,
-                       joint::FaultKind final_fault, joint::Phase final_phase,
-                       const RunStats& stats, const hal::LatencyStats& wake, long allocations) {
+                       const FwEnd& end, const RunStats& stats, const hal::LatencyStats& wake,
+                       long allocations) {
   FwSummary s;
   s.joint = cfg.joint;
   s.controller_node_id = cfg.controller_node_id;
@@ -40,8 +41,37 @@ FwSummary make_summary(const joint::JointConfig& cfg, bool lockstep, const joint
   s.deadline_misses = c.deadline_misses;
   s.faults = c.faults;
   s.faults_by_kind = c.faults_by_kind;
-  s.final_fault = joint::to_string(final_fault);
-  s.final_phase = joint::to_string(final_phase);
+  s.fault_first_cycle = c.fault_first_cycle;
+  s.final_fault = joint::to_string(end.final_fault);
+  s.final_phase = joint::to_string(end.final_phase);
+  s.ss1_stops = c.ss1_stops;
+  s.sto_stops = c.sto_stops;
+  s.stops_at_rest = c.stops_at_rest;
+  s.escalations = c.escalations;
+  s.nmt_stops = c.nmt_stops;
+  s.nmt_resets = c.nmt_resets;
+  s.holds = c.holds;
+  s.fault_resets = c.fault_resets;
+  if (end.stops != nullptr) {
+    s.stops.assign(end.stops->log().begin(), end.stops->log().begin() + static_cast<std::ptrdiff_t>(end.stops->log_size()));
+    s.stops_dropped = end.stops->dropped();
+  }
+  s.final_reaction = joint::to_string(end.final_reaction);
+  s.run_end = end.run_end;
+  const joint::Encoder enc = joint::Encoder::make(cfg.encoder_cpr, cfg.k_r);
+  const double count_rad = std::fabs(enc.rad_per_count / enc.k_r);
+  const joint::MotionSupervisorConfig mc = joint::MotionSupervisorConfig::from(cfg, enc);
+  FwSummary::Peaks& p = s.supervision_peaks;
+  p.following_error_rad = end.peaks.following_error_rad;
+  p.following_error_window_rad = mc.window_rad;
+  p.saturated_cycles = end.peaks.saturated_cycles;
+  p.saturation_cycles = mc.saturation_cycles;
+  p.position_step_ratio = end.peaks.step_ratio;
+  p.frozen_cycles = end.peaks.frozen_cycles;
+  p.frozen_reference_counts = end.peaks.frozen_reference_rad / count_rad;
+  p.frozen_reference_limit_counts = cfg.supervision.frozen_reference_counts;
+  p.frozen_velocity_counts = end.peaks.frozen_velocity_rad / count_rad;
+  p.frozen_velocity_limit_counts = cfg.supervision.frozen_velocity_counts;
   s.commands_sent = c.commands_sent;
   s.boot_ups = c.boot_ups;
   s.nmt_commands = c.nmt_commands;
@@ -67,6 +97,32 @@ std::string summary_json(const FwSummary& s) {
     if (s.faults_by_kind[k] == 0) continue;
     by_kind[joint::to_string(static_cast<joint::FaultKind>(k))] = s.faults_by_kind[k];
   }
+  ordered_json first = ordered_json::object();
+  for (std::size_t k = 1; k < joint::kFaultKinds; ++k) {
+    if (s.faults_by_kind[k] == 0) continue;
+    first[joint::to_string(static_cast<joint::FaultKind>(k))] = s.fault_first_cycle[k];
+  }
+  ordered_json stops = ordered_json::array();
+  for (const joint::StopRecord& x : s.stops) {
+    ordered_json o;
+    o["cycle"] = x.cycle;
+    o["cause"] = x.fault != joint::FaultKind::kNone ? joint::to_string(x.fault) : "nmt";
+    if (x.fault == joint::FaultKind::kNone) o["nmt_command"] = x.nmt_command;
+    o["reaction"] = joint::to_string(x.reaction);
+    o["outcome"] = joint::to_string(x.outcome);
+    if (x.outcome == joint::StopOutcome::kEscalated) o["escalated_by"] = joint::to_string(x.escalated_by);
+    o["end_cycle"] = x.end_cycle;
+    if (x.reaction == joint::FaultReaction::kSs1) {
+      o["start_q_rad"] = x.start_q_rad;
+      o["start_qdot_rad_s"] = x.start_qdot_rad_s;
+      o["ramp_distance_rad"] = x.ramp_distance_rad;
+      o["ramp_time_s"] = x.ramp_time_s;
+      o["distance_rad"] = x.distance_rad;
+      o["step_V"] = x.step_V;
+    }
+    stops.push_back(o);
+  }
+  const FwSummary::Peaks& p = s.supervision_peaks;
   const FwSummary::Rejected& r = s.frames_rejected;
   const FwSummary::Feedback& f = s.feedback;
   const FwSummary::WakeLatency& w = s.wake_latency_us;
@@ -92,8 +148,21 @@ std::string summary_json(const FwSummary& s) {
   j["deadline_misses"] = s.deadline_misses;
   j["faults"] = s.faults;
   j["faults_by_kind"] = by_kind;
+  j["faults_first_cycle"] = first;
   j["final_fault"] = s.final_fault;
   j["final_phase"] = s.final_phase;
+  j["final_reaction"] = s.final_reaction;
+  j["run_end"] = s.run_end;
+  j["ss1_stops"] = s.ss1_stops;
+  j["sto_stops"] = s.sto_stops;
+  j["stops_at_rest"] = s.stops_at_rest;
+  j["escalations"] = s.escalations;
+  j["nmt_stops"] = s.nmt_stops;
+  j["nmt_resets"] = s.nmt_resets;
+  j["holds"] = s.holds;
+  j["fault_resets"] = s.fault_resets;
+  j["stops"] = stops;
+  j["stops_dropped"] = s.stops_dropped;
   j["commands_sent"] = s.commands_sent;
   j["boot_ups"] = s.boot_ups;
   j["nmt_commands"] = s.nmt_commands;
@@ -103,6 +172,16 @@ std::string summary_json(const FwSummary& s) {
   j["rms_error_rad"] = s.rms_error_rad;
   j["final_error_rad"] = s.final_error_rad;
   j["peak_voltage_V"] = s.peak_voltage_V;
+  j["supervision_peaks"] = {{"following_error_rad", p.following_error_rad},
+                            {"following_error_window_rad", p.following_error_window_rad},
+                            {"saturated_cycles", p.saturated_cycles},
+                            {"saturation_cycles", p.saturation_cycles},
+                            {"position_step_ratio", p.position_step_ratio},
+                            {"frozen_cycles", p.frozen_cycles},
+                            {"frozen_reference_counts", p.frozen_reference_counts},
+                            {"frozen_reference_limit_counts", p.frozen_reference_limit_counts},
+                            {"frozen_velocity_counts", p.frozen_velocity_counts},
+                            {"frozen_velocity_limit_counts", p.frozen_velocity_limit_counts}};
   j["wake_latency_us"] = {{"samples", w.samples},
                           {"min", w.min},
                           {"mean", w.mean},

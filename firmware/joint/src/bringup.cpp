@@ -113,6 +113,7 @@ BringupStep DriveBringup::apply(Phase phase, uint32_t cycle, const BringupFeedba
       break;
     case Phase::kIdle:
     case Phase::kRunning:
+    case Phase::kStopping:
     case Phase::kFault:
     case Phase::kShutdown:
       break;

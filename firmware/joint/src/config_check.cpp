@@ -67,6 +67,43 @@ ConfigCheck check_config(const JointConfig& c) {
   if (c.drive_heartbeat_timeout_ms > 60000) {
     return bad(ConfigStatus::kBadTimeout, "drive_heartbeat_timeout_ms");
   }
+  const SupervisionConfig& v = c.supervision;
+  if (!in_range(v.following_error_window_rad, 1e-6, 1e3)) {
+    return bad(ConfigStatus::kBadSupervision, "following_error_window_rad");
+  }
+  if (!in_range(v.following_error_time_s, 0, 60)) {
+    return bad(ConfigStatus::kBadSupervision, "following_error_time_s");
+  }
+  if (!in_range(v.saturation_time_s, 0, 60)) {
+    return bad(ConfigStatus::kBadSupervision, "saturation_time_s");
+  }
+  if (!in_range(v.position_step_factor, 1, 1000)) {
+    return bad(ConfigStatus::kBadSupervision, "position_step_factor");
+  }
+  if (v.frozen_cycles < 2 || v.frozen_cycles > 1000000) {
+    return bad(ConfigStatus::kBadSupervision, "frozen_cycles");
+  }
+  if (v.frozen_reference_counts < 1 || v.frozen_velocity_counts < 1) {
+    return bad(ConfigStatus::kBadSupervision, "frozen_counts");
+  }
+  if (v.sync_lost_periods < 2 || v.sync_lost_periods > 1000000) {
+    return bad(ConfigStatus::kBadSupervision, "sync_lost_periods");
+  }
+  const StopConfig& s = c.stop;
+  if (!in_range(s.deceleration_rad_s2, 1e-3, 1e5)) return bad(ConfigStatus::kBadValue, "stop.deceleration");
+  if (!in_range(s.jerk_rad_s3, 1e-3, 1e7)) return bad(ConfigStatus::kBadValue, "stop.jerk");
+  if (!in_range(s.timeout_s, 1e-3, 600)) return bad(ConfigStatus::kBadTimeout, "stop.timeout_s");
+  if (!in_range(s.rest_velocity_rad_s, 0, 1e3)) return bad(ConfigStatus::kBadValue, "stop.rest_velocity");
+  if (s.rest_cycles < 1 || s.rest_cycles > 100000) return bad(ConfigStatus::kBadValue, "stop.rest_cycles");
+  for (std::size_t i = 0; i < c.reactions.size(); ++i) {
+    const FaultKind k = static_cast<FaultKind>(i);
+    if (c.reactions[i] == FaultReaction::kSs1 && !ss1_allowed(k)) {
+      return bad(ConfigStatus::kBadReaction, to_string(k));
+    }
+    if (c.reactions[i] != FaultReaction::kSs1 && c.reactions[i] != FaultReaction::kSto) {
+      return bad(ConfigStatus::kBadReaction, to_string(k));
+    }
+  }
   if (c.disturbance_count > 0 && c.disturbance_Nm == nullptr) {
     return bad(ConfigStatus::kBadValue, "disturbance");
   }

@@ -8,13 +8,7 @@ template <class S>
 ConfigCheck ControlStep<S>::init(const JointConfig& c, const Encoder& e) {
   auto sc = control::make_servo_config<S>(c.design, c.servo);
   if (!sc.ok()) return ConfigCheck{ConfigStatus::kBadServo, sc.field};
-  const TrajectorySpec& t = c.trajectory;
-  const R q0 = static_cast<R>(t.q0_rad), q1 = static_cast<R>(t.q1_rad);
-  const R t0 = static_cast<R>(t.t0_s), T = static_cast<R>(t.duration_s);
-  trajectory::Status ts = t.kind == TrajectoryKind::kQuintic
-                              ? trajectory::Quintic<R>::make(q0, q1, t0, T, quintic_)
-                              : trajectory::Trapezoid<R>::make(
-                                    q0, q1, t0, T, static_cast<R>(t.cruise_rad_s), trapezoid_);
+  const trajectory::Status ts = source_.init(c.trajectory);
   if (ts != trajectory::Status::kOk) {
     return ConfigCheck{ConfigStatus::kBadTrajectory, ts == trajectory::Status::kCruiseOutOfRange
                                                          ? "trajectory.cruise_rad_s"
@@ -27,36 +21,96 @@ ConfigCheck ControlStep<S>::init(const JointConfig& c, const Encoder& e) {
 }
 
 template <class S>
-void ControlStep<S>::start(uint32_t cycle, int32_t position_counts) {
+void ControlStep<S>::start(uint32_t cycle, int32_t position_counts, bool hold) {
   control::servo_reset(servo_cfg_, servo_,
                        control::from_real<typename S::angle>(enc_.motor_rad(position_counts)),
                        control::from_real<typename S::volt>(cfg_.hold_voltage_V));
   run_start_cycle_ = cycle;
+  transfer_pending_ = false;
+  if (hold) {
+    source_.hold(static_cast<R>(enc_.joint_rad(position_counts)));
+  } else {
+    source_.follow_trajectory();
+  }
 }
 
 template <class S>
-bool ControlStep<S>::apply(uint32_t cycle, const protocol::Feedback* fresh, DriveCommand& cmd) {
+bool ControlStep<S>::begin_stop(uint32_t cycle, const protocol::Feedback& fb,
+                                const trajectory::StopLimits<R>& limits) {
+  const R t = static_cast<R>(time_s(cycle));
+  const trajectory::Sample<R> now = source_.at(t);
+  trajectory::Sample<R> from;
+  from.q = static_cast<R>(enc_.joint_rad(fb.position_counts));
+  from.qd = static_cast<R>(enc_.joint_rad_s(fb.velocity_raw));
+  // The acceleration the loop is being asked for now, within the stop's own bound.
+  from.qdd = now.qdd > limits.d_max ? limits.d_max : (now.qdd < -limits.d_max ? -limits.d_max : now.qdd);
+  const MotionSource<R> before = source_;
+  if (source_.stop(from, t, limits) != trajectory::Status::kOk) return false;
+  replaced_ = before;
+  transfer_pending_ = true;
+  return true;
+}
+
+template <class S>
+control::ServoInput<S> ControlStep<S>::input(const trajectory::Sample<R>& s,
+                                             const protocol::Feedback& fb, uint32_t k) const {
   using control::from_real;
-  const uint32_t k = trajectory_cycle(cycle);
-  const R tr = static_cast<R>(time_s(cycle));
-  const trajectory::Sample<R> s =
-      cfg_.trajectory.kind == TrajectoryKind::kQuintic ? quintic_.at(tr) : trapezoid_.at(tr);
   const double kr = cfg_.k_r;
-  q_d_rad_ = static_cast<double>(s.q);
-  if (fresh == nullptr) return true;
-  const double theta = enc_.motor_rad(fresh->position_counts);
   control::ServoInput<S> in;
   in.ref.theta_d_rad = from_real<typename S::angle>(kr * static_cast<double>(s.q));
   in.ref.theta_dot_d_rad_s = from_real<typename S::rate>(kr * static_cast<double>(s.qd));
   in.ref.theta_ddot_d_rad_s2 = from_real<typename S::accel>(kr * static_cast<double>(s.qdd));
   in.ref.theta_dddot_d_rad_s3 = from_real<typename S::jerk>(kr * static_cast<double>(s.qddd));
-  in.theta_rad = from_real<typename S::angle>(theta);
-  in.theta_dot_rad_s = from_real<typename S::rate>(enc_.motor_rad_s(fresh->velocity_raw));
+  in.theta_rad = from_real<typename S::angle>(enc_.motor_rad(fb.position_counts));
+  in.theta_dot_rad_s = from_real<typename S::rate>(enc_.motor_rad_s(fb.velocity_raw));
   if (cfg_.disturbance_count > 0) {
     const std::size_t i = k < cfg_.disturbance_count ? k : cfg_.disturbance_count - 1;
     in.d_hat_Nm = from_real<typename S::torque>(cfg_.disturbance_Nm[i]);
   }
-  const control::ServoOutput<S> o = control::servo_apply(servo_cfg_, servo_, in);
+  return in;
+}
+
+template <class S>
+double ControlStep<S>::trial_V(const trajectory::Sample<R>& s, const protocol::Feedback& fb,
+                               uint32_t k) const {
+  control::ServoState<S> st = servo_;
+  const control::ServoOutput<S> o = control::servo_apply(servo_cfg_, st, input(s, fb, k));
+  return o.valid ? control::to_real(o.v_c_V) : 0.0;
+}
+
+template <class S>
+void ControlStep<S>::shift_integral(double dv_V) {
+  using A = typename S::volt_acc;
+  const A d = control::convert<A>(control::from_real<typename S::volt>(dv_V));
+  switch (servo_cfg_.scheme) {
+    case control::Scheme::kPosition:
+      servo_.s1.pi.integral = servo_.s1.pi.integral + d;
+      break;
+    case control::Scheme::kPositionVelocity:
+      servo_.s2.pi.integral = servo_.s2.pi.integral + d;
+      break;
+    case control::Scheme::kPositionVelocityAcceleration:
+      servo_.s3.pi.integral = servo_.s3.pi.integral + d;
+      break;
+  }
+}
+
+template <class S>
+bool ControlStep<S>::apply(uint32_t cycle, const protocol::Feedback* fresh, DriveCommand& cmd) {
+  const uint32_t k = trajectory_cycle(cycle);
+  const R tr = static_cast<R>(time_s(cycle));
+  const trajectory::Sample<R> s = source_.at(tr);
+  const double kr = cfg_.k_r;
+  q_d_rad_ = static_cast<double>(s.q);
+  if (fresh == nullptr) return true;
+  const double theta = enc_.motor_rad(fresh->position_counts);
+  if (transfer_pending_) {
+    // Bumpless: what the replaced reference would command now, less what the new one would.
+    transfer_V_ = trial_V(replaced_.at(tr), *fresh, k) - trial_V(s, *fresh, k);
+    shift_integral(transfer_V_);
+    transfer_pending_ = false;
+  }
+  const control::ServoOutput<S> o = control::servo_apply(servo_cfg_, servo_, input(s, *fresh, k));
   if (!o.valid) return false;
   const double v = control::to_real(o.v_c_V);
   const protocol::Scaled<int16_t> raw =

@@ -22,10 +22,15 @@ ConfigCheck Joint<S>::init(const JointConfig& c) {
   encoder_ = enc;
   period_us_ = static_cast<uint32_t>(c.servo.period_s * 1e6 + 0.5);
   supervisor_.configure(SupervisorConfig::from(c, enc));
+  motion_.configure(MotionSupervisorConfig::from(c, enc));
+  stop_.configure(SafeStopConfig::from(c));
+  stop_.clear_log();
   bringup_.configure(BringupConfig::from(c));
   nmt_ = nmt::NodeMachine{};
   phase_ = Phase::kIdle;
   fault_ = FaultKind::kNone;
+  nmt_pending_ = false;
+  hold_on_enable_ = false;
   counters_ = Counters{};
   supervisor_.clear_counters();
   bringup_.clear_counters();
@@ -55,24 +60,123 @@ void Joint<S>::emit_emcy(StepOutputs& out, uint16_t code, FaultKind k, uint16_t 
 }
 
 template <class S>
-void Joint<S>::begin_startup(uint32_t cycle) {
+void Joint<S>::begin_startup(uint32_t cycle, bool hold) {
   phase_ = Phase::kWaitDrive;
+  hold_on_enable_ = hold;
   bringup_.begin(cycle);
   cmd_.zero();
   cmd_.saturated = false;
   supervisor_.reset_streams();
 }
 
+// The fault latches: counted, its first cycle kept, one EMCY.
 template <class S>
-void Joint<S>::enter_fault(FaultKind k, uint16_t detail, StepOutputs& out) {
-  if (phase_ == Phase::kFault) return;
-  phase_ = Phase::kFault;
-  fault_ = k;
+void Joint<S>::record_fault(FaultKind k, uint16_t detail, StepOutputs& out) {
+  if (fault_ == FaultKind::kNone) fault_ = k;  // the first one is the cause the node shows
   counters_.faults = sat_add(counters_.faults, 1);
   const std::size_t i = static_cast<std::size_t>(k);
-  if (i < kFaultKinds) counters_.faults_by_kind[i] = sat_add(counters_.faults_by_kind[i], 1);
-  cmd_.zero();
+  if (i < kFaultKinds) {
+    if (counters_.faults_by_kind[i] == 0) counters_.fault_first_cycle[i] = cycle_;
+    counters_.faults_by_kind[i] = sat_add(counters_.faults_by_kind[i], 1);
+  }
   emit_emcy(out, emcy_code(k), k, detail);
+}
+
+// One finding. Torque off (or shutting down): the latch holds, nothing more to do. In a
+// controlled stop: the ramp not followed (following error, saturation) escalates to STO; a
+// fault without valid feedback latches and escalates; the limits are what the stop is for.
+// Otherwise the fault latches and takes its configured reaction: SS1 while the loop is closed
+// on valid feedback (the ramp starts in this cycle), STO in every other case.
+template <class S>
+void Joint<S>::enter_fault(FaultKind k, uint16_t detail, StepOutputs& out) {
+  if (phase_ == Phase::kFault || phase_ == Phase::kShutdown) return;
+  if (phase_ == Phase::kStopping) {
+    if (!stop_.active()) return;  // a requested stop already torque off: the NMT command is next
+    if (k == FaultKind::kFollowingError || k == FaultKind::kSaturation) {
+      escalate(k);
+    } else if (!ss1_allowed(k)) {
+      record_fault(k, detail, out);
+      escalate(k);
+    }
+    return;
+  }
+  record_fault(k, detail, out);
+  const std::size_t i = static_cast<std::size_t>(k);
+  const FaultReaction r = i < kFaultKinds ? cfg_.reactions[i] : FaultReaction::kSto;
+  if (r == FaultReaction::kSs1 && ss1_allowed(k) && phase_ == Phase::kRunning &&
+      supervisor_.fresh() && begin_ss1(k, 0)) {
+    return;
+  }
+  torque_off_now(k, 0);
+}
+
+// SS1 from this cycle's measured state; false if the loop cannot ramp (then: STO).
+template <class S>
+bool Joint<S>::begin_ss1(FaultKind cause, uint8_t nmt_command) {
+  if (!supervisor_.valid()) return false;
+  const trajectory::StopLimits<R> lim{static_cast<R>(cfg_.stop.deceleration_rad_s2),
+                                      static_cast<R>(cfg_.stop.jerk_rad_s3)};
+  const proto::Feedback& fb = supervisor_.feedback();
+  if (!control_.begin_stop(cycle_, fb, lim)) return false;
+  StopRecord r;
+  r.cycle = cycle_;
+  r.fault = cause;
+  r.nmt_command = nmt_command;
+  r.reaction = FaultReaction::kSs1;
+  r.start_q_rad = encoder_.joint_rad(fb.position_counts);
+  r.start_qdot_rad_s = encoder_.joint_rad_s(fb.velocity_raw);
+  r.ramp_distance_rad = static_cast<double>(control_.source().ramp().distance());
+  r.ramp_time_s = static_cast<double>(control_.source().ramp().duration_s());
+  stop_.begin(r);
+  motion_.restart();
+  phase_ = Phase::kStopping;
+  counters_.ss1_stops = sat_add(counters_.ss1_stops, 1);
+  return true;
+}
+
+// STO: controlword disable voltage in this cycle; the drive opens its power stage and engages
+// its brake.
+template <class S>
+void Joint<S>::torque_off_now(FaultKind cause, uint8_t nmt_command) {
+  StopRecord r;
+  r.cycle = cycle_;
+  r.end_cycle = cycle_;
+  r.fault = cause;
+  r.nmt_command = nmt_command;
+  r.reaction = FaultReaction::kSto;
+  r.outcome = StopOutcome::kImmediate;
+  stop_.record(r);
+  counters_.sto_stops = sat_add(counters_.sto_stops, 1);
+  cmd_.zero();
+  cmd_.saturated = false;
+  // A requested stop (no fault) stays in kStopping, torque off, until its NMT command applies.
+  phase_ = fault_ != FaultKind::kNone ? Phase::kFault : Phase::kStopping;
+}
+
+// The controlled stop ends in STO: the ramp was not followed (`by`), a fault without valid
+// feedback (`by`), or the stop timed out (kNone).
+template <class S>
+void Joint<S>::escalate(FaultKind by) {
+  stop_.finish(by == FaultKind::kNone ? StopOutcome::kTimeout : StopOutcome::kEscalated, by,
+               cycle_, encoder_.joint_rad(supervisor_.feedback().position_counts));
+  counters_.escalations = sat_add(counters_.escalations, 1);
+  cmd_.zero();
+  cmd_.saturated = false;
+  phase_ = fault_ != FaultKind::kNone ? Phase::kFault : Phase::kStopping;
+}
+
+// The controlled stop reached rest: brake and torque off by leaving Operation enabled
+// (controlword disable operation: the drive goes to Switched on and engages its brake).
+template <class S>
+void Joint<S>::end_stop(StopOutcome o) {
+  stop_.finish(o, FaultKind::kNone, cycle_,
+               encoder_.joint_rad(supervisor_.feedback().position_counts));
+  counters_.stops_at_rest = sat_add(counters_.stops_at_rest, 1);
+  cmd_.controlword = cia402::cw::kCmdDisableOperation;
+  cmd_.setpoint_raw = 0;
+  cmd_.v_c_V = 0;
+  cmd_.saturated = false;
+  phase_ = fault_ != FaultKind::kNone ? Phase::kFault : Phase::kStopping;
 }
 
 // Leaving Operational (NMT stop, pre-operational, reset): this node may send no PDO, so the
@@ -101,18 +205,44 @@ void Joint<S>::start(StepOutputs& out) {
   phase_ = Phase::kIdle;
   if (cfg_.autostart) {
     nmt::node_apply(nmt_, nmt::Command::kStart);
-    begin_startup(0);
+    begin_startup(0, false);  // power-on: the only start-up that follows the trajectory
   }
 }
 
+// NMT stop, pre-operational or reset while the loop is closed: a controlled stop first (the
+// command waits, the latest one wins), then the command (apply_nmt, in the cycle after the
+// stop ended). Everything else takes effect at once.
 template <class S>
 void Joint<S>::handle_nmt(nmt::Command c, StepOutputs& out, uint32_t cycle) {
   counters_.nmt_commands = sat_add(counters_.nmt_commands, 1);
+  const bool leaves = c != nmt::Command::kStart;
+  if (leaves && (phase_ == Phase::kRunning || phase_ == Phase::kStopping)) {
+    nmt_pending_ = true;
+    nmt_pending_command_ = c;
+    if (phase_ == Phase::kRunning) {
+      counters_.nmt_stops = sat_add(counters_.nmt_stops, 1);
+      if (!begin_ss1(FaultKind::kNone, static_cast<uint8_t>(c))) {
+        torque_off_now(FaultKind::kNone, static_cast<uint8_t>(c));
+      }
+    }
+    return;
+  }
+  if (nmt_pending_ && phase_ == Phase::kFault && leaves) {
+    nmt_pending_command_ = c;  // the stop ended in a fault: the latest command applies next
+    return;
+  }
+  apply_nmt(c, out, cycle);
+}
+
+template <class S>
+void Joint<S>::apply_nmt(nmt::Command c, StepOutputs& out, uint32_t cycle) {
+  nmt_pending_ = false;
   const nmt::NodeState before = nmt_.state;
   const bool is_reset = c == nmt::Command::kResetNode || c == nmt::Command::kResetCommunication;
   if (before == nmt::NodeState::kOperational && c != nmt::Command::kStart) quiesce_drive(out);
   const nmt::NodeEvent ev = nmt::node_apply(nmt_, c);
   if (is_reset) {
+    counters_.nmt_resets = sat_add(counters_.nmt_resets, 1);
     if (c == nmt::Command::kResetNode) {
       // Reset node restores the application: the fault latch is cleared.
       fault_ = FaultKind::kNone;
@@ -133,7 +263,7 @@ void Joint<S>::handle_nmt(nmt::Command c, StepOutputs& out, uint32_t cycle) {
     if (fault_ != FaultKind::kNone) {
       phase_ = Phase::kFault;  // a latched fault survives stop/start and reset communication
     } else {
-      begin_startup(cycle);
+      begin_startup(cycle, true);  // never back onto a moving trajectory: hold
     }
   } else if (nmt_.state != nmt::NodeState::kOperational) {
     phase_ = fault_ != FaultKind::kNone ? Phase::kFault : Phase::kIdle;
@@ -187,6 +317,7 @@ void Joint<S>::handle_frame(const Frame& f, StepOutputs& out, uint32_t cycle) {
 
 template <class S>
 void Joint<S>::begin_cycle(const StepInputs& in) {
+  cycle_ = in.cycle;
   counters_.deadline_misses = sat_add(counters_.deadline_misses, in.deadline_misses);
   supervisor_.begin_cycle();
   bringup_.begin_cycle();
@@ -194,16 +325,26 @@ void Joint<S>::begin_cycle(const StepInputs& in) {
 }
 
 // The cycle's frames in bus order, then the operator's requests.
+// The NMT command a controlled stop held back (now that the stop has ended), the cycle's frames
+// in bus order, the runner's findings, then the operator's requests.
 template <class S>
 void Joint<S>::ingest(const StepInputs& in, StepOutputs& out) {
+  if (nmt_pending_ && !loop_closed()) apply_nmt(nmt_pending_command_, out, in.cycle);
   for (std::size_t i = 0; i < in.frame_count && in.frames != nullptr; ++i) {
     handle_frame(in.frames[i], out, in.cycle);
   }
+  if (in.sync_lost) enter_fault(FaultKind::kSyncLost, 0, out);
+  if (in.bus_lost) enter_fault(FaultKind::kBusLost, 0, out);
+  // A fault reset clears a latched fault once the joint is torque off (not during its stop),
+  // and starts up again holding where the joint is.
   if (in.fault_reset && phase_ == Phase::kFault) {
     fault_ = FaultKind::kNone;
+    counters_.fault_resets = sat_add(counters_.fault_resets, 1);
     emit_emcy(out, emcy::code::kNoError, FaultKind::kNone, 0);  // CiA 301: error reset
-    if (nmt_.state == nmt::NodeState::kOperational) {
-      begin_startup(in.cycle);
+    if (nmt_pending_) {
+      apply_nmt(nmt_pending_command_, out, in.cycle);
+    } else if (nmt_.state == nmt::NodeState::kOperational) {
+      begin_startup(in.cycle, true);
     } else {
       phase_ = Phase::kIdle;
     }
@@ -216,19 +357,37 @@ void Joint<S>::ingest(const StepInputs& in, StepOutputs& out) {
 
 // The drive's heartbeat, then from the first expected feedback on the watchdog, the limits on
 // every valid feedback, and the drive's own state while the loop is closed.
+// The drive's heartbeat, then from the first expected feedback on the watchdog; on every
+// valid feedback with the loop closed the plausibility of the position first (a bogus reading
+// must not pass for a limit), then the limits, the drive's own state, and the tracking.
 template <class S>
 void Joint<S>::supervise(uint32_t cycle, StepOutputs& out) {
   if (supervisor_.heartbeat_timed_out(now_us(cycle)) && phase_ != Phase::kIdle &&
       phase_ != Phase::kShutdown) {
     enter_fault(FaultKind::kDriveHeartbeat, 0, out);
   }
-  const auto watched = [this] { return phase_ == Phase::kEnabling || phase_ == Phase::kRunning; };
+  const auto watched = [this] { return phase_ == Phase::kEnabling || loop_closed(); };
   if (watched()) latch(supervisor_.watchdog(), out);
-  if (watched() && supervisor_.fresh()) {
-    const Verdict limits = supervisor_.limits();
-    latch(limits, out);
-    if (limits.ok() && phase_ == Phase::kRunning) latch(supervisor_.drive_state(), out);
-  }
+  if (!watched() || !supervisor_.fresh()) return;
+  if (loop_closed()) supervise_motion(cycle, out);
+  if (!watched()) return;
+  const Verdict limits = supervisor_.limits();
+  latch(limits, out);
+  if (limits.ok() && loop_closed()) latch(supervisor_.drive_state(), out);
+}
+
+template <class S>
+void Joint<S>::supervise_motion(uint32_t cycle, StepOutputs& out) {
+  const proto::Feedback& fb = supervisor_.feedback();
+  MotionSample m;
+  m.cycle = cycle;
+  m.position_counts = fb.position_counts;
+  m.qdot_rad_s = encoder_.joint_rad_s(fb.velocity_raw);
+  m.q_d_rad = static_cast<double>(control_.reference(cycle).q);
+  m.command_clipped = cmd_.saturated;
+  m.drive_limit = fb.warning_or_limit;
+  latch(motion_.check_feedback(m), out);
+  if (loop_closed()) latch(motion_.check_tracking(m), out);
 }
 
 // The start-up phases (wait drive .. enabling): what to send, what to latch.
@@ -250,7 +409,9 @@ void Joint<S>::sequence(uint32_t cycle, StepOutputs& out) {
       supervisor_.restart_watchdog();
       break;
     case BringupEvent::kEnabled:
-      control_.start(cycle, supervisor_.feedback().position_counts);
+      control_.start(cycle, supervisor_.feedback().position_counts, hold_on_enable_);
+      motion_.restart();
+      if (hold_on_enable_) counters_.holds = sat_add(counters_.holds, 1);
       break;
     case BringupEvent::kNone:
       break;
@@ -259,12 +420,29 @@ void Joint<S>::sequence(uint32_t cycle, StepOutputs& out) {
 }
 
 // The closed loop, in every cycle of kRunning (the first one included).
+// The closed loop, in every cycle of kRunning (the first one included) and of a controlled
+// stop, which then ends at rest or on its timeout.
 template <class S>
 void Joint<S>::close_loop(uint32_t cycle, StepOutputs& out) {
-  if (phase_ != Phase::kRunning) return;
+  if (!loop_closed()) return;
   cmd_.controlword = cia402::cw::kCmdEnableOperation;
   const proto::Feedback* fresh = supervisor_.fresh() ? &supervisor_.feedback() : nullptr;
-  if (!control_.apply(cycle, fresh, cmd_)) enter_fault(FaultKind::kControlInvalid, 0, out);
+  const double v_before_V = cmd_.v_c_V;
+  const bool first_stop_cycle = phase_ == Phase::kStopping && stop_.current().cycle == cycle;
+  if (!control_.apply(cycle, fresh, cmd_)) {
+    enter_fault(FaultKind::kControlInvalid, 0, out);
+    return;
+  }
+  if (phase_ != Phase::kStopping) return;
+  if (first_stop_cycle && control_.ran()) {
+    const double dv = cmd_.v_c_V - v_before_V;
+    stop_.current().step_V = dv < 0 ? -dv : dv;
+  }
+  const bool ramp_done = control_.source().at_rest(static_cast<R>(control_.time_s(cycle)));
+  const double qdot = fresh != nullptr ? encoder_.joint_rad_s(fresh->velocity_raw) : 0.0;
+  const StopOutcome o = stop_.apply(cycle, fresh != nullptr, qdot, ramp_done);
+  if (o == StopOutcome::kRest) end_stop(o);
+  if (o == StopOutcome::kTimeout) escalate(FaultKind::kNone);
 }
 
 // The heartbeat, then the command last (what ends this joint's cycle at the SYNC producer).
@@ -293,7 +471,7 @@ Telemetry Joint<S>::telemetry(uint32_t cycle) const {
   tm.cycle = cycle;
   tm.running = control_.ran();
   tm.t_s = phase_ == Phase::kRunning || control_.ran() ? control_.time_s(cycle) : 0.0;
-  tm.q_d_rad = phase_ == Phase::kRunning ? control_.q_d_rad() : 0.0;
+  tm.q_d_rad = loop_closed() || control_.ran() ? control_.q_d_rad() : 0.0;
   tm.q_rad = supervisor_.valid() ? encoder_.joint_rad(supervisor_.feedback().position_counts) : 0;
   tm.e_rad = control_.ran() ? control_.e_rad() : 0.0;
   tm.v_c_V = cmd_.v_c_V;
@@ -304,7 +482,29 @@ Telemetry Joint<S>::telemetry(uint32_t cycle) const {
   tm.feedback_fresh = supervisor_.fresh();
   tm.saturated = cmd_.saturated;
   tm.fault = fault_;
+  tm.reaction = reaction();
   return tm;
+}
+
+template <class S>
+ReactionState Joint<S>::reaction() const {
+  switch (phase_) {
+    case Phase::kRunning:
+      return control_.source().kind() == SourceKind::kHold ? ReactionState::kHolding
+                                                           : ReactionState::kRunning;
+    case Phase::kStopping:
+      return stop_.active() ? ReactionState::kSs1 : ReactionState::kSto;
+    case Phase::kFault:
+      return ReactionState::kSto;
+    case Phase::kIdle:
+    case Phase::kWaitDrive:
+    case Phase::kConfigure:
+    case Phase::kStartDrive:
+    case Phase::kEnabling:
+    case Phase::kShutdown:
+      break;
+  }
+  return ReactionState::kNone;
 }
 
 template <class S>
@@ -326,10 +526,11 @@ bool Joint<S>::expects_feedback() const {
   if (!bringup_.drive_started() || !nmt::pdo_allowed(nmt_.state)) return false;
   if (phase_ == Phase::kFault) {
     return fault_ != FaultKind::kFeedbackMissing && fault_ != FaultKind::kDriveHeartbeat &&
-           fault_ != FaultKind::kStartTimeout && fault_ != FaultKind::kDriveReset;
+           fault_ != FaultKind::kStartTimeout && fault_ != FaultKind::kDriveReset &&
+           fault_ != FaultKind::kSyncLost && fault_ != FaultKind::kBusLost;
   }
   return phase_ == Phase::kStartDrive || phase_ == Phase::kEnabling || phase_ == Phase::kRunning ||
-         phase_ == Phase::kShutdown;
+         phase_ == Phase::kStopping || phase_ == Phase::kShutdown;
 }
 
 template <class S>
@@ -343,7 +544,8 @@ NodeView Joint<S>::node_view() const {
     case nmt::NodeState::kStopped:
       return NodeView::kStopped;
     case nmt::NodeState::kOperational:
-      return phase_ == Phase::kRunning ? NodeView::kEnabled : NodeView::kOperational;
+      return phase_ == Phase::kRunning || phase_ == Phase::kStopping ? NodeView::kEnabled
+                                                                      : NodeView::kOperational;
   }
   return NodeView::kBoot;
 }

@@ -38,6 +38,8 @@ const char* to_string(Phase p) {
       return "enabling";
     case Phase::kRunning:
       return "running";
+    case Phase::kStopping:
+      return "stopping";
     case Phase::kFault:
       return "fault";
     case Phase::kShutdown:
@@ -76,6 +78,54 @@ const char* to_string(FaultKind k) {
       return "enable_timeout";
     case FaultKind::kControlInvalid:
       return "control_invalid";
+    case FaultKind::kFollowingError:
+      return "following_error";
+    case FaultKind::kSaturation:
+      return "saturation";
+    case FaultKind::kFeedbackJump:
+      return "feedback_jump";
+    case FaultKind::kFeedbackFrozen:
+      return "feedback_frozen";
+    case FaultKind::kSyncLost:
+      return "sync_lost";
+    case FaultKind::kBusLost:
+      return "bus_lost";
+  }
+  return "?";
+}
+
+const char* to_string(FaultReaction r) {
+  return r == FaultReaction::kSs1 ? "ss1" : "sto";
+}
+
+const char* to_string(ReactionState s) {
+  switch (s) {
+    case ReactionState::kNone:
+      return "none";
+    case ReactionState::kRunning:
+      return "running";
+    case ReactionState::kSs1:
+      return "ss1";
+    case ReactionState::kSto:
+      return "sto";
+    case ReactionState::kHolding:
+      return "holding";
+  }
+  return "?";
+}
+
+const char* to_string(StopOutcome o) {
+  switch (o) {
+    case StopOutcome::kInProgress:
+      return "in_progress";
+    case StopOutcome::kImmediate:
+      return "immediate";
+    case StopOutcome::kRest:
+      return "rest";
+    case StopOutcome::kEscalated:
+      return "escalated";
+    case StopOutcome::kTimeout:
+      return "timeout";
   }
   return "?";
 }
@@ -99,6 +149,16 @@ uint16_t emcy_code(FaultKind k) {
       return kEmcyVelocityController;
     case FaultKind::kControlInvalid:
       return emcy::code::kInternalSoftware;
+    case FaultKind::kFollowingError:
+      return emcy::code::kFollowingError;
+    case FaultKind::kSaturation:
+      return emcy::code::kContinuousOverCurrent;
+    case FaultKind::kFeedbackJump:
+    case FaultKind::kFeedbackFrozen:
+      return emcy::code::kSensor;
+    case FaultKind::kSyncLost:
+    case FaultKind::kBusLost:
+      return kEmcyCommunication;
     case FaultKind::kDriveFault:
     case FaultKind::kDriveLeftEnabled:
     case FaultKind::kSdoAbort:

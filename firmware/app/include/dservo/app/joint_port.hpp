@@ -41,17 +41,17 @@ class JointPort {
   // One step of cycle `cycle` with the frames taken since the last one.
   void step(uint32_t cycle, uint32_t deadline_misses, bool fault_reset) {
     joint::StepInputs in;
-    in.cycle = cycle;
-    in.frames = batch_.data();
-    in.frame_count = batch_.size();
     in.deadline_misses = deadline_misses;
     in.fault_reset = fault_reset;
-    joint_.step(in, out_);
-    send_outputs();
-    stats_.add(out_.telemetry);
-    if (telemetry_ != nullptr) telemetry_->row(out_.telemetry);
-    batch_.clear();
-    last_cycle_ = cycle;
+    run_step(cycle, in);
+  }
+  // The step in which the runner reports a loss: no SYNC for the configured periods, or the
+  // bus gone. The joint faults (STO) on it; the runner then ends its loop.
+  void step_lost(uint32_t cycle, bool sync_lost, bool bus_lost) {
+    joint::StepInputs in;
+    in.sync_lost = sync_lost;
+    in.bus_lost = bus_lost;
+    run_step(cycle, in);
   }
   // The orderly stop: one more step, in the cycle after the last, that disables the drive
   // (controlword 0, zero command) and sends that out.
@@ -76,10 +76,22 @@ class JointPort {
   const RunStats& stats() const { return stats_; }
   // What the last step (or start, or stop) made: its frames, as sent, and its telemetry row.
   const joint::StepOutputs& last_outputs() const { return out_; }
+  uint32_t last_cycle() const { return last_cycle_; }
   const buslink::BridgeCounters& rejected() const { return bridge_.counters(); }
   uint64_t send_failures() const { return send_failures_; }
 
  private:
+  void run_step(uint32_t cycle, joint::StepInputs in) {
+    in.cycle = cycle;
+    in.frames = batch_.data();
+    in.frame_count = batch_.size();
+    joint_.step(in, out_);
+    send_outputs();
+    stats_.add(out_.telemetry);
+    if (telemetry_ != nullptr) telemetry_->row(out_.telemetry);
+    batch_.clear();
+    last_cycle_ = cycle;
+  }
   void send_outputs() {
     for (std::size_t i = 0; i < out_.count; ++i) send(out_.frames[i]);
   }

@@ -7,6 +7,12 @@
 //
 // The loop over a hal::CanBus and a hal::Clock (run()); a caller with its own scheduling can
 // drive the same logic frame by frame (on_frame(), then finish_cycle()).
+//
+// A dead SYNC producer is a fault, not a hang: once the first SYNC has come, no new SYNC for
+// the joint's supervision.sync_lost_periods periods on the clock ends the loop with one more
+// step (the cycle after the last) in which the joint latches sync_lost (STO); a bus that
+// reports itself disconnected does the same with bus_lost. Before the first SYNC the node
+// waits as long as it takes (a SYNC producer may start later; whoever starts both watches).
 #pragma once
 
 #include <cstdint>
@@ -37,14 +43,26 @@ class LockstepRunner {
   LockstepRunner(JointPort<S>& port, hal::Clock& clock, const LockstepConfig& c)
       : port_(port), clock_(clock), cfg_(c), sync_(c.sync_overflow) {}
 
-  // Runs until stopped, `ctl.max_cycles` steps, or the bus goes away.
-  void run(const RunControl& ctl) {
+  // Runs until stopped, `ctl.max_cycles` steps, the SYNC is lost or the bus goes away.
+  RunEnd run(const RunControl& ctl) {
     hal::CanBus& bus = port_.bus();
+    const joint::JointConfig& jc = port_.joint().config();
+    const auto sync_timeout_ns = static_cast<int64_t>(
+        static_cast<double>(jc.supervision.sync_lost_periods) * jc.servo.period_s * 1e9 + 0.5);
     hal::TimeNs last_hb = clock_.now_ns();
-    while (!ctl.stopped() && !ctl.cycles_done(port_.stats().cycles)) {
+    hal::TimeNs last_sync = clock_.now_ns();
+    for (;;) {
+      if (ctl.stopped()) return RunEnd::kStopped;
+      if (ctl.cycles_done(port_.stats().cycles)) return RunEnd::kCycles;
+      int64_t wait_ns = kReceiveWait_ns;
+      if (sync_.started()) {
+        const int64_t left = sync_timeout_ns - hal::elapsed_ns(clock_.now_ns(), last_sync);
+        if (left <= 0) return lose(RunEnd::kSyncLost);
+        if (left < wait_ns) wait_ns = left;
+      }
       hal::CanFrame h;
-      const hal::Status s = bus.receive(h, hal::Timeout::from_ms(100));
-      if (s == hal::Status::disconnected) break;
+      const hal::Status s = bus.receive(h, hal::Timeout::from_ns(wait_ns));
+      if (s == hal::Status::disconnected) return lose(RunEnd::kBusLost);
       if (s != hal::Status::ok) {
         ++counters_.sync_timeouts;
         if (!sync_.started() && hal::elapsed_ns(clock_.now_ns(), last_hb) >= kAnnounce_ns) {
@@ -56,7 +74,8 @@ class LockstepRunner {
       protocol::Frame f;
       if (!port_.to_protocol(h, f)) continue;
       if (!on_frame(f)) continue;
-      if (port_.joint().expects_feedback()) wait_feedback(ctl);
+      last_sync = clock_.now_ns();
+      if (port_.joint().expects_feedback() && !wait_feedback(ctl)) return lose(RunEnd::kBusLost);
       finish_cycle(ctl);
     }
   }
@@ -79,6 +98,14 @@ class LockstepRunner {
 
  private:
   static constexpr int64_t kAnnounce_ns = 100'000'000;
+  static constexpr int64_t kReceiveWait_ns = 100'000'000;
+
+  // The loss is the joint's fault in the cycle after the last one: one more step, then out.
+  RunEnd lose(RunEnd why) {
+    const uint32_t next = sync_.started() ? sync_.cycle() + 1 : 0;
+    port_.step_lost(next, why == RunEnd::kSyncLost, why == RunEnd::kBusLost);
+    return why;
+  }
 
   void announce() {
     const joint::JointConfig& c = port_.joint().config();
@@ -88,7 +115,8 @@ class LockstepRunner {
     }
   }
 
-  void wait_feedback(const RunControl& ctl) {
+  // False: the bus went away while waiting.
+  bool wait_feedback(const RunControl& ctl) {
     const uint8_t drive = port_.joint().config().drive_node_id;
     const hal::TimeNs until =
         hal::add_ns(clock_.now_ns(), static_cast<int64_t>(cfg_.feedback_wait_ms * 1e6));
@@ -97,13 +125,16 @@ class LockstepRunner {
       const int64_t left = hal::elapsed_ns(until, clock_.now_ns());
       if (left <= 0) break;
       hal::CanFrame g;
-      if (port_.bus().receive(g, hal::Timeout::from_ns(left)) != hal::Status::ok) continue;
+      const hal::Status st = port_.bus().receive(g, hal::Timeout::from_ns(left));
+      if (st == hal::Status::disconnected) return false;
+      if (st != hal::Status::ok) continue;
       protocol::Frame pf;
       if (!port_.to_protocol(g, pf)) continue;
       port_.take(pf);  // everything that came is this cycle's (a SYNC too: the joint ignores it)
       got = buslink::is_cycle_feedback(pf, drive);
     }
     if (!got) ++counters_.feedback_waits_expired;
+    return true;
   }
 
   JointPort<S>& port_;

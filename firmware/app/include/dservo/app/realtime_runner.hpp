@@ -2,6 +2,10 @@
 // (hal::PeriodicTimer; missed deadlines are skipped and counted); each tick takes every frame
 // that arrived since the last one (the newest feedback wins inside the joint) and steps once.
 // The cycle number advances by 1 + the missed deadlines.
+//
+// Once the first SYNC has come (the drives apply their commands at the SYNC), no SYNC for the
+// joint's supervision.sync_lost_periods cycles of the timer ends the loop with a step in which
+// the joint latches sync_lost (STO); a bus that reports itself disconnected, with bus_lost.
 #pragma once
 
 #include <cstdint>
@@ -10,6 +14,7 @@
 #include "dservo/app/run_control.hpp"
 #include "dservo/hal/clock.h"
 #include "dservo/hal/periodic_timer.h"
+#include "dservo/protocol/nmt.hpp"
 
 namespace dservo::app {
 
@@ -18,26 +23,53 @@ class RealtimeRunner {
  public:
   RealtimeRunner(JointPort<S>& port, hal::Clock& clock) : port_(port), clock_(clock) {}
 
-  // Runs until stopped or `ctl.max_cycles` steps.
-  void run(const RunControl& ctl) {
-    const auto period_ns = static_cast<int64_t>(port_.joint().config().servo.period_s * 1e9 + 0.5);
+  // Runs until stopped, `ctl.max_cycles` steps, the SYNC is lost or the bus goes away.
+  RunEnd run(const RunControl& ctl) {
+    const joint::JointConfig& jc = port_.joint().config();
+    const auto period_ns = static_cast<int64_t>(jc.servo.period_s * 1e9 + 0.5);
     hal::PeriodicTimer timer(clock_, period_ns);
     timer.start();
     uint32_t cycle = 0;
     bool first = true;
-    while (!ctl.stopped() && !ctl.cycles_done(port_.stats().cycles)) {
+    bool sync_seen = false;
+    uint32_t last_sync_cycle = 0;
+    RunEnd end = RunEnd::kStopped;
+    for (;;) {
+      if (ctl.stopped()) break;
+      if (ctl.cycles_done(port_.stats().cycles)) {
+        end = RunEnd::kCycles;
+        break;
+      }
       const hal::TimerTick t = timer.wait();
       cycle = first ? 0 : cycle + 1 + static_cast<uint32_t>(t.missed);
       first = false;
       hal::CanFrame h;
+      hal::Status st = hal::Status::ok;
       while (!port_.batch_full() &&
-             port_.bus().receive(h, hal::Timeout::no_wait()) == hal::Status::ok) {
+             (st = port_.bus().receive(h, hal::Timeout::no_wait())) == hal::Status::ok) {
         protocol::Frame f;
-        if (port_.to_protocol(h, f)) port_.take(f);
+        if (!port_.to_protocol(h, f)) continue;
+        protocol::sync::Sync sy;
+        if (protocol::sync::decode_sync(f, sy)) {
+          sync_seen = true;
+          last_sync_cycle = cycle;
+        }
+        port_.take(f);
+      }
+      if (st == hal::Status::disconnected) {
+        port_.step_lost(cycle, false, true);
+        end = RunEnd::kBusLost;
+        break;
+      }
+      if (sync_seen && cycle - last_sync_cycle >= jc.supervision.sync_lost_periods) {
+        port_.step_lost(cycle, true, false);
+        end = RunEnd::kSyncLost;
+        break;
       }
       port_.step(cycle, static_cast<uint32_t>(t.missed), ctl.take_fault_reset());
     }
     wake_ = timer.latency();
+    return end;
   }
 
   // The loop's wake-up latency (for the summary).

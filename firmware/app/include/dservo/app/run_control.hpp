@@ -7,6 +7,26 @@
 
 namespace dservo::app {
 
+// Why a runner's loop ended: stopped (SIGINT/SIGTERM), the --cycles count, or a loss the joint
+// faulted on (no SYNC for sync_lost periods of the wall clock; the bus went away).
+enum class RunEnd : uint8_t { kStopped, kCycles, kSyncLost, kBusLost };
+inline const char* to_string(RunEnd e) {
+  switch (e) {
+    case RunEnd::kStopped:
+      return "stopped";
+    case RunEnd::kCycles:
+      return "cycles";
+    case RunEnd::kSyncLost:
+      return "sync_lost";
+    case RunEnd::kBusLost:
+      return "bus_lost";
+  }
+  return "?";
+}
+inline bool is_loss(RunEnd e) {
+  return e == RunEnd::kSyncLost || e == RunEnd::kBusLost;
+}
+
 struct RunControl {
   const std::atomic<bool>* stop = nullptr;   // set: leave the loop
   std::atomic<bool>* fault_reset = nullptr;  // set: the next step clears a latched fault

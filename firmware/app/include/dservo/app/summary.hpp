@@ -6,6 +6,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "dservo/app/run_stats.hpp"
 #include "dservo/hal/periodic_timer.h"
@@ -27,7 +28,24 @@ struct FwSummary {
   } feedback;
   uint32_t bad_feedback_cycles = 0, deadline_misses = 0, faults = 0;
   std::array<uint32_t, joint::kFaultKinds> faults_by_kind{};  // only non-zero ones are written
+  std::array<uint32_t, joint::kFaultKinds> fault_first_cycle{};  // written for non-zero counts
   std::string final_fault, final_phase;
+  // Fault reactions: the stops taken, by kind and outcome, and every stop's record.
+  uint32_t ss1_stops = 0, sto_stops = 0, stops_at_rest = 0, escalations = 0;
+  uint32_t nmt_stops = 0, nmt_resets = 0, holds = 0, fault_resets = 0;
+  std::vector<joint::StopRecord> stops;
+  uint32_t stops_dropped = 0;
+  std::string final_reaction;  // running, ss1, sto, holding, none
+  std::string run_end;         // stopped (signal), cycles (--cycles), sync_lost, bus_lost
+  // How close the run came to each supervision threshold (peak, and the threshold it fires at).
+  struct Peaks {
+    double following_error_rad = 0, following_error_window_rad = 0;
+    uint32_t saturated_cycles = 0, saturation_cycles = 0;
+    double position_step_ratio = 0;  // the largest step / the allowed step (fires above 1)
+    uint32_t frozen_cycles = 0;      // the longest run of one count that reached the rule's length
+    double frozen_reference_counts = 0, frozen_reference_limit_counts = 0;
+    double frozen_velocity_counts = 0, frozen_velocity_limit_counts = 0;
+  } supervision_peaks;
   uint32_t commands_sent = 0, boot_ups = 0, nmt_commands = 0, drive_emcy = 0;
   long allocations_after_start = 0;
   double max_abs_error_rad = 0, rms_error_rad = 0, final_error_rad = 0, peak_voltage_V = 0;
@@ -38,10 +56,21 @@ struct FwSummary {
   } wake_latency_us;
 };
 
-// The summary of a joint's run from its counters, its run statistics and the loop's latency.
+// How the joint ended its run, beyond its counters.
+struct FwEnd {
+  joint::FaultKind final_fault = joint::FaultKind::kNone;
+  joint::Phase final_phase = joint::Phase::kIdle;
+  joint::ReactionState final_reaction = joint::ReactionState::kNone;
+  const joint::SafeStop* stops = nullptr;  // the stop records (may be nullptr)
+  joint::SupervisionPeaks peaks{};
+  const char* run_end = "stopped";
+};
+
+// The summary of a joint's run from its counters, its end, its run statistics and the loop's
+// latency.
 FwSummary make_summary(const joint::JointConfig& cfg, bool lockstep, const joint::Counters& c,
-                       joint::FaultKind final_fault, joint::Phase final_phase,
-                       const RunStats& stats, const hal::LatencyStats& wake, long allocations);
+                       const FwEnd& end, const RunStats& stats, const hal::LatencyStats& wake,
+                       long allocations);
 
 std::string summary_json(const FwSummary& s);
 // To `path`, or stdout for "" and "-". False (and a line on stderr) if it cannot be written.

@@ -1,5 +1,5 @@
 // dservo-fw's telemetry file: one CSV row per cycle
-// (cycle,t_s,q_d_rad,q_rad,e_rad,v_c_V,node,phase,drive_state,controlword,fresh,fault).
+// (cycle,t_s,q_d_rad,q_rad,e_rad,v_c_V,node,phase,drive_state,controlword,fresh,fault,reaction).
 // Rows are formatted into a fixed buffer and written with write(2): no allocation on the loop
 // path; %.17g keeps every double exactly, so lockstep runs compare byte for byte.
 #pragma once

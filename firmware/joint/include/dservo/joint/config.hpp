@@ -6,6 +6,7 @@
 #include <cstdint>
 
 #include "dservo/control/servo.hpp"
+#include "dservo/joint/states.hpp"
 #include "dservo/protocol/cyclic.hpp"
 #include "dservo/protocol/frame.hpp"
 
@@ -36,6 +37,46 @@ struct Limits {
   double qdot_max_rad_s = 10;  // measured |joint velocity| above -> fault
 };
 
+// Supervision of the closed loop (motion_supervisor.hpp) and of the SYNC (the runners). The
+// defaults are what firmware/app/README.md states and derives from the shipped scenarios.
+struct SupervisionConfig {
+  // Following error (CiA 402 0x6065 window, 0x6066 time): |q_d - q| above the window in
+  // ceil(time / period) consecutive cycles of valid feedback faults. Joint side.
+  double following_error_window_rad = 0.25;
+  double following_error_time_s = 0.02;
+  // Saturation: the command at its voltage limit, or the drive's warning/internal-limit flag
+  // (TPDO1 byte 1 bit 7), in ceil(time / period) consecutive cycles of valid feedback faults.
+  double saturation_time_s = 0.1;
+  // Implausible step: between two valid feedbacks n cycles apart the joint can move at most
+  // qdot_max n period; a step above factor * that + 2 encoder counts faults.
+  double position_step_factor = 2;
+  // Frozen: the position count unchanged in `frozen_cycles` consecutive valid feedbacks while,
+  // since it last changed, the reference moved by more than `frozen_reference_counts` or the
+  // drive's velocity integrates to more than `frozen_velocity_counts` (encoder counts).
+  uint32_t frozen_cycles = 50;
+  uint32_t frozen_reference_counts = 100;
+  uint32_t frozen_velocity_counts = 10;
+  // SYNC lost: no new SYNC for this many periods of the wall clock (the runners watch it).
+  uint32_t sync_lost_periods = 2000;
+};
+
+// The controlled stop (SS1) and its end (safe_stop.hpp). Joint side.
+struct StopConfig {
+  double deceleration_rad_s2 = 5;  // like CiA 402 0x6085 quick stop deceleration
+  double jerk_rad_s3 = 50;         // the ramp's jerk bound (d/j = 0.1 s to full deceleration)
+  double timeout_s = 2;            // SS1 not at rest by then: STO
+  double rest_velocity_rad_s = 0.01;  // at rest: the ramp has ended and |q'| at most this ...
+  uint32_t rest_cycles = 10;          // ... in this many consecutive cycles of valid feedback
+};
+
+// The reaction of every fault kind (index: FaultKind); ss1 only where ss1_allowed().
+using ReactionTable = std::array<FaultReaction, kFaultKinds>;
+inline ReactionTable default_reactions() {
+  ReactionTable t{};
+  for (std::size_t i = 0; i < t.size(); ++i) t[i] = default_reaction(static_cast<FaultKind>(i));
+  return t;
+}
+
 struct JointConfig {
   uint8_t joint = 1;  // 1..6
   uint8_t controller_node_id = proto::controller_node_id(1);
@@ -59,6 +100,9 @@ struct JointConfig {
   uint16_t drive_consumer_time_ms = 0;        // written to the drive's 0x1016 sub 1 (0 = off)
   uint32_t drive_heartbeat_timeout_ms = 0;    // this node watches the drive's heartbeat (0 = off)
   bool autostart = true;  // enter Operational by itself after boot (CiA 302 self-starting node)
+  SupervisionConfig supervision{};
+  StopConfig stop{};
+  ReactionTable reactions = default_reactions();
   // Disturbance feedforward (the paper's last remark): motor-side torque per control cycle,
   // indexed by the trajectory time; after the last entry the last value holds. Owned by the
   // caller, must outlive the joint. nullptr/0: none.
@@ -76,6 +120,8 @@ enum class ConfigStatus : uint8_t {
   kBadVoltageLsb,
   kBadTimeout,
   kBadValue,
+  kBadSupervision,
+  kBadReaction,  // ss1 for a kind without valid feedback
 };
 struct ConfigCheck {
   ConfigStatus status = ConfigStatus::kOk;

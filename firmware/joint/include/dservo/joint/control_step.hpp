@@ -1,8 +1,16 @@
-// One joint's control step while the loop is closed: the trajectory sampled at this cycle's
-// time, the paper's scheme (control::servo_apply) closed on the motor encoder with the linear
-// and the disturbance feedforward, and the output quantised to the bus (RPDO1 setpoint in the
-// drive's voltage LSB). Config / State / apply over the scalar set S of the control law (float,
-// double, fixed point). No I/O, no heap.
+// One joint's control step while the loop is closed: the motion source (motion_source.hpp: the
+// trajectory, a stop ramp or a hold) sampled at this cycle's time, the paper's scheme
+// (control::servo_apply) closed on the motor encoder with the linear and the disturbance
+// feedforward, and the output quantised to the bus (RPDO1 setpoint in the drive's voltage
+// LSB). Config / State / apply over the scalar set S of the control law (float, double, fixed
+// point). No I/O, no heap.
+//
+// Switching the source while the loop is closed is bumpless: the controlled stop starts from
+// the measured state (q, q' of the feedback; q'' of the reference it replaces, since the
+// feedback carries no acceleration), and in its first cycle the inmost PI's integrator takes
+// the difference between the command the old reference would have given and the new one's, so
+// that v_c goes on without a step; the loop then pulls the joint onto the ramp with its own
+// dynamics.
 #pragma once
 
 #include <cstdint>
@@ -11,6 +19,7 @@
 #include "dservo/joint/command.hpp"
 #include "dservo/joint/config.hpp"
 #include "dservo/joint/encoder.hpp"
+#include "dservo/joint/motion_source.hpp"
 #include "dservo/protocol/cyclic.hpp"
 #include "dservo/trajectory/trajectory.hpp"
 
@@ -25,8 +34,21 @@ class ControlStep {
   ConfigCheck init(const JointConfig& c, const Encoder& e);
 
   // Bumpless start in cycle `cycle`: the filter at the measured position, the integrator at
-  // the hold voltage, trajectory time 0 now (unless the trajectory runs on bus time).
-  void start(uint32_t cycle, int32_t position_counts);
+  // the hold voltage, trajectory time 0 now (unless the trajectory runs on bus time). With
+  // `hold`, the source holds the measured position instead of following the trajectory.
+  void start(uint32_t cycle, int32_t position_counts, bool hold = false);
+  // The controlled stop from the measured state `fb` in cycle `cycle` (see the file comment);
+  // the first apply() with fresh feedback makes the bumpless transfer. False (nothing changed):
+  // the ramp cannot be made (a non-finite state or limit): the caller stops by STO instead.
+  bool begin_stop(uint32_t cycle, const protocol::Feedback& fb,
+                  const trajectory::StopLimits<R>& limits);
+  // The source's sample at cycle `cycle` (joint side), without running the loop.
+  trajectory::Sample<R> reference(uint32_t cycle) const {
+    return source_.at(static_cast<R>(time_s(cycle)));
+  }
+  const MotionSource<R>& source() const { return source_; }
+  // The integrator shift of the last source switch [V] (0 before any).
+  double transfer_V() const { return transfer_V_; }
   // Start of a cycle: the loop has not run yet.
   void begin_cycle() {
     ran_ = false;
@@ -52,13 +74,20 @@ class ControlStep {
   uint32_t trajectory_cycle(uint32_t cycle) const {
     return cfg_.trajectory.bus_time ? cycle : cycle - run_start_cycle_;
   }
+  control::ServoInput<S> input(const trajectory::Sample<R>& s, const protocol::Feedback& fb,
+                               uint32_t k) const;
+  // The command of one apply with reference `s` from a copy of the loop state.
+  double trial_V(const trajectory::Sample<R>& s, const protocol::Feedback& fb, uint32_t k) const;
+  void shift_integral(double dv_V);
 
   JointConfig cfg_{};
   Encoder enc_{};
   control::ServoConfig<S> servo_cfg_{};
   control::ServoState<S> servo_{};
-  trajectory::Quintic<R> quintic_{};
-  trajectory::Trapezoid<R> trapezoid_{};
+  MotionSource<R> source_{};
+  MotionSource<R> replaced_{};     // the source before the last switch (for the transfer)
+  bool transfer_pending_ = false;  // the next apply with fresh feedback makes the transfer
+  double transfer_V_ = 0;
   uint32_t run_start_cycle_ = 0;
   double q_d_rad_ = 0;
   double e_rad_ = 0;

@@ -14,17 +14,28 @@
 // touch state, and a frame that fails is counted and dropped, never acted on.
 //
 // One cycle reads ingest -> supervise -> sequence -> control -> emit, each a piece of its own:
-//   config.hpp        the configuration, its check, the start-up writes to the drive
-//   states.hpp        node view, phases, faults and their names and EMCY codes
-//   supervisor.hpp    feedback E2E, watchdog, limits, the drive's state and heartbeat
-//   bringup.hpp       wait drive -> configure (SDO) -> start (NMT) -> enable (CiA 402)
-//   control_step.hpp  trajectory, the scheme's servo_apply, quantisation to the bus
+//   config.hpp             the configuration, its check, the start-up writes to the drive
+//   states.hpp             node view, phases, faults, their EMCY codes and reactions
+//   supervisor.hpp         feedback E2E, watchdog, limits, the drive's state and heartbeat
+//   motion_supervisor.hpp  following error, saturation, feedback jump and frozen feedback
+//   bringup.hpp            wait drive -> configure (SDO) -> start (NMT) -> enable (CiA 402)
+//   motion_source.hpp      what the loop follows: the trajectory, a stop ramp, a hold
+//   control_step.hpp       the source, the scheme's servo_apply, quantisation to the bus
+//   safe_stop.hpp          the end of a controlled stop (rest, timeout) and the stop records
 //
 // States (see firmware/app/README.md for the full table):
 //   node   boot -> pre-operational -> operational -> enabled   (+ stopped, fault)
 //   phase  wait drive -> configure (SDO) -> start drive (NMT) -> enabling (CiA 402) -> running
-// A fault latches (zero command, controlword "disable voltage", one EMCY) until NMT reset node
-// or a fault-reset request.
+//          -> stopping (SS1) -> fault
+// A fault latches (one EMCY) and takes the reaction configured for its kind: SS1, a controlled
+// stop along the stop ramp from the measured state with the loop closed, then brake and torque
+// off (controlword disable operation); or STO, torque off at once (disable voltage). During an
+// SS1 a following error or saturation against the ramp, a fault without valid feedback, or the
+// stop timeout escalates to STO. NMT stop, pre-operational and reset addressed to this node
+// while the loop is closed first stop it the same way, then take effect. The fault stays
+// latched until NMT reset node or a fault-reset request; every start-up after the first (a
+// fault reset, an NMT reset or start) closes the loop holding the measured position, never
+// rejoining the trajectory.
 #pragma once
 
 #include <array>
@@ -37,6 +48,8 @@
 #include "dservo/joint/config.hpp"
 #include "dservo/joint/control_step.hpp"
 #include "dservo/joint/encoder.hpp"
+#include "dservo/joint/motion_supervisor.hpp"
+#include "dservo/joint/safe_stop.hpp"
 #include "dservo/joint/states.hpp"
 #include "dservo/joint/supervisor.hpp"
 #include "dservo/protocol/cia402.hpp"
@@ -65,6 +78,7 @@ struct Telemetry {
   bool running = false;         // the loop was closed in this cycle
   bool saturated = false;
   FaultKind fault = FaultKind::kNone;
+  ReactionState reaction = ReactionState::kNone;
 };
 
 struct Counters {
@@ -75,12 +89,21 @@ struct Counters {
   uint32_t deadline_misses = 0;       // reported by the application
   uint32_t faults = 0;
   std::array<uint32_t, kFaultKinds> faults_by_kind{};
+  std::array<uint32_t, kFaultKinds> fault_first_cycle{};  // valid where faults_by_kind > 0
   uint32_t nmt_commands = 0;  // NMT commands addressed to this node
   uint32_t boot_ups = 0;      // boot-up messages sent
   uint32_t drive_emcy = 0;    // EMCY frames of the drive
   uint32_t sdo_aborts = 0;
   uint32_t commands_sent = 0;  // RPDO1 frames
   uint32_t running_cycles = 0;
+  uint32_t ss1_stops = 0;       // controlled stops begun (faults and NMT requests)
+  uint32_t sto_stops = 0;       // torque off at once (an STO reaction)
+  uint32_t stops_at_rest = 0;   // controlled stops that reached rest
+  uint32_t escalations = 0;     // controlled stops that ended in STO (escalation or timeout)
+  uint32_t nmt_stops = 0;       // NMT commands that arrived with the loop closed: stopped first
+  uint32_t nmt_resets = 0;      // NMT reset node / reset communication applied
+  uint32_t holds = 0;           // loop closures that hold the measured position
+  uint32_t fault_resets = 0;    // latched faults cleared by a fault-reset request
 };
 
 struct StepInputs {
@@ -90,6 +113,8 @@ struct StepInputs {
   bool fault_reset = false;      // operator request: clears a latched fault
   bool shutdown = false;         // the application stops: disable the drive, zero command
   uint32_t deadline_misses = 0;  // deadlines missed since the previous step
+  bool sync_lost = false;        // the runner saw no SYNC for sync_lost_periods: fault (STO)
+  bool bus_lost = false;         // the runner's bus went away: fault (STO)
 };
 
 inline constexpr std::size_t kMaxOutFrames = 8;
@@ -117,8 +142,12 @@ class Joint {
   NodeView node_view() const;
   proto::nmt::NodeState nmt_state() const { return nmt_.state; }
   FaultKind fault() const { return fault_; }
+  ReactionState reaction() const;
   Counters counters() const;
   const JointConfig& config() const { return cfg_; }
+  // Every stop so far (the first kStopLogSize), and how close the supervision came to firing.
+  const SafeStop& stops() const { return stop_; }
+  const SupervisionPeaks& supervision_peaks() const { return motion_.peaks(); }
 
  private:
   // The five parts of a cycle (step()).
@@ -130,13 +159,25 @@ class Joint {
   void emit_cycle(uint32_t cycle, StepOutputs& out);
   Telemetry telemetry(uint32_t cycle) const;
 
-  void begin_startup(uint32_t cycle);
+  void begin_startup(uint32_t cycle, bool hold);
+  // A finding of a supervisor: latches a fault and takes its reaction, or, during a controlled
+  // stop, escalates it when the finding says the ramp cannot be followed.
   void enter_fault(FaultKind k, uint16_t detail, StepOutputs& out);
   void latch(const Verdict& v, StepOutputs& out) {
     if (!v.ok()) enter_fault(v.fault, v.detail, out);
   }
+  void record_fault(FaultKind k, uint16_t detail, StepOutputs& out);
+  bool begin_ss1(FaultKind cause, uint8_t nmt_command);
+  void torque_off_now(FaultKind cause, uint8_t nmt_command);
+  void escalate(FaultKind by);
+  void end_stop(StopOutcome o);
+  bool loop_closed() const {
+    return phase_ == Phase::kRunning || (phase_ == Phase::kStopping && stop_.active());
+  }
+  void supervise_motion(uint32_t cycle, StepOutputs& out);
   void handle_frame(const proto::Frame& f, StepOutputs& out, uint32_t cycle);
   void handle_nmt(proto::nmt::Command c, StepOutputs& out, uint32_t cycle);
+  void apply_nmt(proto::nmt::Command c, StepOutputs& out, uint32_t cycle);
   void quiesce_drive(StepOutputs& out);
   void emit(StepOutputs& out, const proto::Frame& f);
   void emit_emcy(StepOutputs& out, uint16_t code, FaultKind k, uint16_t detail);
@@ -155,11 +196,17 @@ class Joint {
   FaultKind fault_ = FaultKind::kNone;
 
   FeedbackSupervisor supervisor_{};
+  MotionSupervisor motion_{};
   DriveBringup bringup_{};
   ControlStep<S> control_{};
+  SafeStop stop_{};
   DriveCommand cmd_{};
   proto::E2ESender cmd_tx_{};
   Counters counters_{};  // those of the joint itself (the pieces keep their own)
+  uint32_t cycle_ = 0;   // the cycle being stepped
+  bool hold_on_enable_ = false;  // the next loop closure holds (every start-up but the first)
+  bool nmt_pending_ = false;     // an NMT command waits for the controlled stop to end
+  proto::nmt::Command nmt_pending_command_ = proto::nmt::Command::kStart;
 };
 
 extern template class Joint<control::FloatScalars<double>>;

@@ -1,5 +1,6 @@
 // The joint's states as an operator sees them, the phases of its start-up, the faults it
-// latches, and their names (telemetry, summary) and EMCY codes.
+// latches, their names (telemetry, summary), EMCY codes and fault reactions, and the state of
+// the reaction (running, controlled stop, torque off, holding).
 #pragma once
 
 #include <cstddef>
@@ -18,7 +19,8 @@ enum class Phase : uint8_t {
   kStartDrive,  // NMT Start sent, waiting for valid feedback
   kEnabling,    // CiA 402: shutdown -> switch on -> enable operation
   kRunning,     // the loop is closed
-  kFault,       // latched
+  kStopping,    // SS1: the loop closed along the stop ramp, then torque off (stop_ramp.hpp)
+  kFault,       // latched; torque off (disable voltage, or disable operation after an SS1)
   kShutdown,    // the application is stopping: drive disabled
 };
 const char* to_string(Phase p);
@@ -38,12 +40,59 @@ enum class FaultKind : uint8_t {
   kStartTimeout,      // no feedback after NMT Start               EMCY 0x8250
   kEnableTimeout,     // CiA 402 sequence did not finish           EMCY 0xFF00
   kControlInvalid,    // the control core rejected its input       EMCY 0x6100 (internal software)
+  // Supervision of the closed loop (motion_supervisor.hpp) and of the bus (the runners):
+  kFollowingError,  // |q_d - q| beyond the window for the time     EMCY 0x8611 (following error)
+  kSaturation,      // command at its limit for the time             EMCY 0x2310 (continuous over current)
+  kFeedbackJump,    // position step the joint cannot make           EMCY 0x7300 (sensor)
+  kFeedbackFrozen,  // position stuck while it must move             EMCY 0x7300 (sensor)
+  kSyncLost,        // no SYNC for N periods of the wall clock       EMCY 0x8100 (communication)
+  kBusLost,         // the CAN bus went away (hal: disconnected)     EMCY 0x8100 (communication)
 };
-inline constexpr std::size_t kFaultKinds = 14;
+inline constexpr std::size_t kFaultKinds = 20;
 const char* to_string(FaultKind k);
 uint16_t emcy_code(FaultKind k);
 // CiA 402 has no 0x8400 constant in firmware/protocol: "velocity speed controller" class.
 inline constexpr uint16_t kEmcyVelocityController = 0x8400u;
+// CiA 301 0x8100 "communication" (generic): the SYNC producer or the bus is gone.
+inline constexpr uint16_t kEmcyCommunication = 0x8100u;
+
+// What the joint does when a fault latches (IEC 61800-5-2 stop functions):
+//   kSs1  controlled stop: the loop stays closed on a stop ramp from the measured state to
+//         rest, then brake and torque off (controlword disable operation); needs valid feedback
+//   kSto  torque off at once: controlword disable voltage in the same cycle, the drive opens
+//         its power stage and engages its brake
+enum class FaultReaction : uint8_t { kSs1, kSto };
+const char* to_string(FaultReaction r);
+// Only where the loop still has valid feedback (a limit, the following error, saturation) may
+// the joint ramp to rest; every other kind is torque off at once.
+constexpr bool ss1_allowed(FaultKind k) {
+  return k == FaultKind::kFollowingError || k == FaultKind::kSaturation ||
+         k == FaultKind::kPositionLimit || k == FaultKind::kVelocityLimit;
+}
+// The default reaction of each kind: ss1 wherever it is allowed, sto elsewhere.
+constexpr FaultReaction default_reaction(FaultKind k) {
+  return ss1_allowed(k) ? FaultReaction::kSs1 : FaultReaction::kSto;
+}
+
+// The state of the reaction, cycle by cycle (telemetry column `reaction`).
+enum class ReactionState : uint8_t {
+  kNone,     // the loop is not closed and nothing is stopping (start-up, NMT stopped, shutdown)
+  kRunning,  // the loop follows the configured trajectory
+  kSs1,      // controlled stop in progress
+  kSto,      // torque off (after a fault, at the end of an SS1, or on escalation)
+  kHolding,  // the loop holds where it was closed (after a fault reset, an NMT reset or start)
+};
+const char* to_string(ReactionState s);
+
+// How a controlled stop ended.
+enum class StopOutcome : uint8_t {
+  kInProgress,
+  kImmediate,  // an STO reaction: torque off in the cycle of the fault
+  kRest,       // at rest: brake and torque off (disable operation)
+  kEscalated,  // the joint did not follow the ramp, or a fault without valid feedback: STO
+  kTimeout,    // not at rest within the stop timeout: STO
+};
+const char* to_string(StopOutcome o);
 
 // A fault to latch, with its detail for the EMCY manufacturer field (bytes 4..5): the drive's
 // 0x603F error code, the refused SDO index, the last E2E status or the drive's state.
