@@ -3,6 +3,9 @@ dservo_add_test(dservo_joint_tests unit
   SOURCES joint_test.cpp
   LIBS dservo_joint dservo_buslink dservo_alloc_count)
 target_compile_features(dservo_joint_tests PRIVATE cxx_std_20)
+dservo_add_test(dservo_joint_supervision_tests unit
+  SOURCES supervision_test.cpp
+  LIBS dservo_joint dservo_buslink)
 if(TARGET dservo_fw_config)
   dservo_add_test(dservo_fw_config_tests unit
     SOURCES config_test.cpp

@@ -24,6 +24,12 @@ struct ScriptedDrive {
   uint32_t cpr = 4096;
   bool initialised = true;
   bool fault_present = false;
+  // Stand-ins for what goes wrong: a load on the motor as an equivalent voltage (added after
+  // the drive's limit: what the drive cannot counter), and an encoder that stops updating
+  // (the feedback repeats the last reported count while the motor moves on).
+  double load_V = 0;
+  bool freeze_encoder = false;
+  int32_t last_counts = 0;
 
   dp::nmt::NodeMachine nmt{};
   dp::od::Store od{};
@@ -124,6 +130,7 @@ struct ScriptedDrive {
       v = std::fmax(-lim, std::fmin(lim, v));
     }
     applied_V = v;
+    v += load_V;
     const double w_inf = k_m * v, a = std::exp(-period_s / T_m_s);
     theta_rad += w_inf * period_s + (omega_rad_s - w_inf) * T_m_s * (1 - a);
     omega_rad_s = w_inf + (omega_rad_s - w_inf) * a;
@@ -145,7 +152,9 @@ struct ScriptedDrive {
       dp::Feedback fb;
       fb.state = st.state;
       const double counts_per_rad = cpr / (2 * M_PI);
-      fb.position_counts = dp::position_to_raw(theta_rad * counts_per_rad).raw;
+      fb.position_counts =
+          freeze_encoder ? last_counts : dp::position_to_raw(theta_rad * counts_per_rad).raw;
+      last_counts = fb.position_counts;
       fb.velocity_raw = dp::velocity_to_raw(static_cast<float>(omega_rad_s * counts_per_rad)).raw;
       dp::Frame f;
       dp::encode_feedback(node, fb, fb_tx, f);
