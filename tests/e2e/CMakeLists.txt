@@ -12,3 +12,11 @@ add_test(NAME LockstepOutputsOfTwoRunsAgreeAndAChangeIsReported
                  ${CMAKE_CURRENT_BINARY_DIR}/lockstep-outputs)
 set_tests_properties(LockstepOutputsOfTwoRunsAgreeAndAChangeIsReported PROPERTIES
                      LABELS integration TIMEOUT 600)
+
+# Every shipped scenario in lockstep: no supervision trips (firmware/joint's motion supervisor).
+dservo_add_test(no_false_trip_tests integration SOURCES no_false_trip_test.cpp
+                LIBS nlohmann_json::nlohmann_json TIMEOUT 600)
+target_compile_definitions(no_false_trip_tests PRIVATE DSERVO_TOOL="$<TARGET_FILE:dservo>"
+                           DSERVO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_include_directories(no_false_trip_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
+add_dependencies(no_false_trip_tests dservo)
