@@ -1,0 +1,142 @@
+// dservo-fw's runners when the bus side goes away, in virtual time (hal::ManualClock): a SYNC
+// producer that stops is a fault after supervision.sync_lost_periods periods of the clock,
+// in lockstep too (the runner never waits forever once the SYNCs have started); before the
+// first SYNC the node waits; a bus that reports itself disconnected is a fault at once. Each
+// ends the loop with the joint's fault latched (STO) in the cycle after the last.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <deque>
+
+#include "dservo/app/joint_port.hpp"
+#include "dservo/app/lockstep_runner.hpp"
+#include "dservo/buslink/frame_bridge.hpp"
+#include "dservo/hal/clock.h"
+#include "dservo/joint/joint.hpp"
+#include "textbook_joint.hpp"
+
+namespace {
+
+namespace dp = dservo::protocol;
+namespace hal = dservo::hal;
+using namespace dservo;
+using D = control::FloatScalars<double>;
+
+// A bus that hands out its queued frames (each 1 ms after the one before on the clock), then
+// either goes quiet (a receive waits out its timeout on the clock) or reports itself
+// disconnected. It can stop the run once the clock passes `stop_after_ns`.
+class ScriptedBus final : public hal::CanBus {
+ public:
+  explicit ScriptedBus(hal::ManualClock& clock) : clock_(clock) {}
+  std::deque<hal::CanFrame> queue;
+  bool disconnect_when_empty = false;
+  std::atomic<bool>* stop = nullptr;
+  hal::TimeNs stop_after_ns = 0;
+  uint64_t sent = 0;
+
+  hal::Status send(const hal::CanFrame&, hal::Timeout) noexcept override {
+    ++sent;
+    return hal::Status::ok;
+  }
+  hal::Status receive(hal::CanFrame& f, hal::Timeout t) noexcept override {
+    if (!queue.empty()) {
+      clock_.advance_ns(1'000'000);
+      f = queue.front();
+      queue.pop_front();
+      return hal::Status::ok;
+    }
+    if (disconnect_when_empty) return hal::Status::disconnected;
+    clock_.advance_ns(t.is_forever() ? 1'000'000'000 : t.ns);
+    if (stop != nullptr && clock_.now_ns() >= stop_after_ns) stop->store(true);
+    return hal::Status::timeout;
+  }
+  hal::Status set_filters(const hal::CanFilterTable&) noexcept override { return hal::Status::ok; }
+  hal::CanBusState state() const noexcept override { return hal::CanBusState::error_active; }
+  hal::CanErrorCounters counters() const noexcept override { return {}; }
+  bool fd_enabled() const noexcept override { return false; }
+  const char* name() const noexcept override { return "scripted"; }
+
+ private:
+  hal::ManualClock& clock_;
+};
+
+void queue_syncs(ScriptedBus& bus, int n) {
+  uint8_t counter = 0;
+  for (int i = 0; i < n; ++i) {
+    counter = dp::sync::next_counter(counter, dp::sync::kMaxOverflow);
+    dp::Frame s;
+    dp::sync::encode_sync({true, counter}, s);
+    hal::CanFrame h;
+    ASSERT_TRUE(buslink::to_hal(s, h));
+    bus.queue.push_back(h);
+  }
+}
+
+joint::JointConfig config() {
+  joint::JointConfig c = dservo::testing::textbook_config();
+  c.supervision.sync_lost_periods = 50;  // 50 ms at 1 ms
+  return c;
+}
+
+TEST(RunnerLoss, NoSyncForTheConfiguredPeriodsOfTheClockIsSyncLost) {
+  hal::ManualClock clock;
+  ScriptedBus bus(clock);
+  queue_syncs(bus, 5);
+  std::atomic<bool> stop{false};  // a runner that waits on forever is stopped at 10 s
+  bus.stop = &stop;
+  bus.stop_after_ns = 10'000'000'000;
+  joint::Joint<D> j;
+  ASSERT_TRUE(j.init(config()).ok());
+  app::JointPort<D> port(j, bus, nullptr);
+  port.start();
+  app::LockstepRunner<D> runner(port, clock, app::LockstepConfig{});
+  app::RunControl ctl;
+  ctl.stop = &stop;
+  const app::RunEnd end = runner.run(ctl);
+  EXPECT_EQ(end, app::RunEnd::kSyncLost);
+  // The last SYNC came at 5 ms; the loss is declared at exactly 50 periods after it.
+  EXPECT_EQ(clock.now_ns(), 5'000'000 + 50'000'000);
+  EXPECT_EQ(j.fault(), joint::FaultKind::kSyncLost);
+  EXPECT_EQ(j.phase(), joint::Phase::kFault);
+  const joint::Counters n = j.counters();
+  EXPECT_EQ(n.fault_first_cycle[static_cast<std::size_t>(joint::FaultKind::kSyncLost)],
+            runner.cycle() + 1);
+  EXPECT_EQ(port.last_outputs().telemetry.fault, joint::FaultKind::kSyncLost);
+}
+
+TEST(RunnerLoss, BeforeTheFirstSyncTheNodeWaits) {
+  hal::ManualClock clock;
+  ScriptedBus bus(clock);
+  std::atomic<bool> stop{false};
+  bus.stop = &stop;
+  bus.stop_after_ns = 2'000'000'000;  // 2 s of the clock, 40x the SYNC timeout
+  joint::Joint<D> j;
+  ASSERT_TRUE(j.init(config()).ok());
+  app::JointPort<D> port(j, bus, nullptr);
+  port.start();
+  app::LockstepRunner<D> runner(port, clock, app::LockstepConfig{});
+  app::RunControl ctl;
+  ctl.stop = &stop;
+  EXPECT_EQ(runner.run(ctl), app::RunEnd::kStopped);
+  EXPECT_GE(clock.now_ns(), 2'000'000'000);
+  EXPECT_EQ(j.fault(), joint::FaultKind::kNone);
+}
+
+TEST(RunnerLoss, ADisconnectedBusIsBusLostAtOnce) {
+  hal::ManualClock clock;
+  ScriptedBus bus(clock);
+  queue_syncs(bus, 3);
+  bus.disconnect_when_empty = true;
+  joint::Joint<D> j;
+  ASSERT_TRUE(j.init(config()).ok());
+  app::JointPort<D> port(j, bus, nullptr);
+  port.start();
+  app::LockstepRunner<D> runner(port, clock, app::LockstepConfig{});
+  EXPECT_EQ(runner.run(app::RunControl{}), app::RunEnd::kBusLost);
+  EXPECT_EQ(clock.now_ns(), 3'000'000);  // no wait after the last frame
+  EXPECT_EQ(j.fault(), joint::FaultKind::kBusLost);
+  EXPECT_EQ(j.counters().fault_first_cycle[static_cast<std::size_t>(joint::FaultKind::kBusLost)],
+            3u);
+}
+
+}  // namespace
