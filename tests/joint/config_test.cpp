@@ -218,5 +218,51 @@ trajectory: {type: quintic, q0_rad: 0, q1_rad: 0.5, duration_s: 1}
       << f.error;
 }
 
+// Supervision, reactions and the stop: read into the joint's configuration; ss1 is refused,
+// naming the field, for a kind where the loop has no valid feedback.
+TEST(FwConfig, SupervisionAndFaultReactionsAreRead) {
+  AppConfig c;
+  const std::string t = std::string(kGood) +
+                        "supervision:\n"
+                        "  following_error: {window_rad: 0.1, time_ms: 30}\n"
+                        "  saturation_ms: 200\n"
+                        "  sync_lost_periods: 40\n"
+                        "fault_reactions: {following_error: sto, position_limit: ss1}\n"
+                        "stop: {deceleration_rad_s2: 8, timeout_s: 1.5}\n";
+  const ConfigResult r = parse_config(t, "j.yaml", c);
+  ASSERT_TRUE(r.ok) << r.error;
+  const joint::JointConfig& j = c.joint;
+  EXPECT_DOUBLE_EQ(j.supervision.following_error_window_rad, 0.1);
+  EXPECT_DOUBLE_EQ(j.supervision.following_error_time_s, 0.03);
+  EXPECT_DOUBLE_EQ(j.supervision.saturation_time_s, 0.2);
+  EXPECT_EQ(j.supervision.sync_lost_periods, 40u);
+  EXPECT_EQ(j.reactions[static_cast<std::size_t>(joint::FaultKind::kFollowingError)],
+            joint::FaultReaction::kSto);
+  EXPECT_EQ(j.reactions[static_cast<std::size_t>(joint::FaultKind::kPositionLimit)],
+            joint::FaultReaction::kSs1);
+  EXPECT_DOUBLE_EQ(j.stop.deceleration_rad_s2, 8);
+  EXPECT_DOUBLE_EQ(j.stop.timeout_s, 1.5);
+}
+
+TEST(FwConfig, Ss1IsRefusedForAKindWithoutValidFeedback) {
+  for (const char* kind : {"feedback_frozen", "feedback_jump", "sync_lost", "drive_fault"}) {
+    const std::string e =
+        error_of(std::string(kGood) + "fault_reactions: {" + kind + ": ss1}\n");
+    EXPECT_NE(e.find(std::string("fault_reactions.") + kind), std::string::npos) << e;
+    EXPECT_NE(e.find("only sto"), std::string::npos) << e;
+  }
+  const std::string e = error_of(std::string(kGood) + "fault_reactions: {saturation: brake}\n");
+  EXPECT_NE(e.find("'brake' is not one of ss1, sto"), std::string::npos) << e;
+}
+
+// The default window follows the feedforward: 0.25 rad with it, 1.0 rad without.
+TEST(FwConfig, DefaultFollowingErrorWindowFollowsTheFeedforward) {
+  AppConfig ff, noff;
+  ASSERT_TRUE(parse_config(std::string(kGood) + "feedforward: true\n", "j.yaml", ff).ok);
+  ASSERT_TRUE(parse_config(std::string(kGood) + "feedforward: false\n", "j.yaml", noff).ok);
+  EXPECT_DOUBLE_EQ(ff.joint.supervision.following_error_window_rad, 0.25);
+  EXPECT_DOUBLE_EQ(noff.joint.supervision.following_error_window_rad, 1.0);
+}
+
 }  // namespace
 }  // namespace dservo::app
