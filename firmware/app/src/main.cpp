@@ -99,14 +99,16 @@ class FwRun {
     const joint::JointConfig& c = cfg_.joint;
     const bool sync = end_ == app::RunEnd::kSyncLost;
     std::fprintf(stderr,
-                 "dservo-fw: joint %u: fault %s in cycle %u: %s; the drive was commanded torque "
-                 "off (controlword 0x0000); exit status 5\n",
+                 "dservo-fw: joint %u: fault %s in cycle %u: %s; torque off (controlword "
+                 "0x0000) sent, %s; exit status 5\n",
                  static_cast<unsigned>(c.joint), sync ? "sync_lost" : "bus_lost",
                  joint_.counters().fault_first_cycle[static_cast<std::size_t>(
                      sync ? joint::FaultKind::kSyncLost : joint::FaultKind::kBusLost)],
                  sync ? "no SYNC for supervision.sync_lost_periods periods of the wall clock "
                         "(the SYNC producer is gone)"
-                      : "the CAN bus reported itself disconnected");
+                      : "the CAN bus reported itself disconnected",
+                 sync ? "the drive disables on its own RPDO timeout too"
+                      : "which a lost bus may not carry: the drive disables on its RPDO timeout");
     return 5;
   }
 
