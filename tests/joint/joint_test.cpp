@@ -374,11 +374,18 @@ TEST(JointLimits, PositionOutsideRangeFaultsWithReferenceLimit) {
   JointConfig c = textbook_config();
   c.limits.q_max_rad = 0.3;
   c.trajectory.q1_rad = 0.29;
+  c.supervision.following_error_window_rad = 1.0;  // the limit, not the lag, is under test
   Rig<> r(c);
   ASSERT_TRUE(r.run_until(Phase::kRunning, 200));
-  r.drive.theta_rad = 0.31 * 100;  // the joint is pushed beyond its limit
-  r.run(1);
+  // The joint is pushed beyond its limit at 8 mrad per cycle: a motion the joint can make (a
+  // larger step in one cycle is implausible feedback, not a limit).
+  for (int k = 0; k < 300 && r.joint.fault() == FaultKind::kNone; ++k) {
+    r.drive.theta_rad += 0.008 * 100;
+    r.run(1);
+  }
   EXPECT_EQ(r.joint.fault(), FaultKind::kPositionLimit);
+  EXPECT_GT(r.drive.theta_rad / 100, 0.3);
+  EXPECT_LT(r.drive.theta_rad / 100, 0.3 + 0.008 + 1e-3);
   const auto e = r.emcys_since(0);
   ASSERT_EQ(e.size(), 1u);
   EXPECT_EQ(e[0].error_code, 0x8612);

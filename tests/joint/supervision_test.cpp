@@ -121,6 +121,15 @@ TEST(JointSupervision, FeedbackJumpIsTorqueOffInTheCycleItArrives) {
   EXPECT_EQ(r.joint.counters().sto_stops, 1u);
 }
 
+// The first cycle with the loop closed is judged against the feedback it closed on.
+TEST(JointSupervision, FeedbackJumpInTheFirstClosedCycleIsCaught) {
+  Rig<> r(textbook_config());
+  ASSERT_TRUE(r.run_until(Phase::kRunning, 200));
+  r.drive.theta_rad += 0.05 * kKr;
+  r.run(1);
+  EXPECT_EQ(r.joint.fault(), FaultKind::kFeedbackJump);
+}
+
 // Frozen encoder mid-move: the count repeats while the reference moves on; torque off once 50
 // readings are equal (the last good one and 49 repeats).
 TEST(JointSupervision, FrozenEncoderFiresWithinFiftyCycles) {

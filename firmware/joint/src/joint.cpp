@@ -128,7 +128,7 @@ bool Joint<S>::begin_ss1(FaultKind cause, uint8_t nmt_command) {
   r.ramp_distance_rad = static_cast<double>(control_.source().ramp().distance());
   r.ramp_time_s = static_cast<double>(control_.source().ramp().duration_s());
   stop_.begin(r);
-  motion_.restart();
+  motion_.restart(fb.position_counts, cycle_, static_cast<double>(control_.reference(cycle_).q));
   phase_ = Phase::kStopping;
   counters_.ss1_stops = sat_add(counters_.ss1_stops, 1);
   return true;
@@ -410,7 +410,8 @@ void Joint<S>::sequence(uint32_t cycle, StepOutputs& out) {
       break;
     case BringupEvent::kEnabled:
       control_.start(cycle, supervisor_.feedback().position_counts, hold_on_enable_);
-      motion_.restart();
+      motion_.restart(supervisor_.feedback().position_counts, cycle,
+                      static_cast<double>(control_.reference(cycle).q));
       if (hold_on_enable_) counters_.holds = sat_add(counters_.holds, 1);
       break;
     case BringupEvent::kNone:

@@ -42,6 +42,8 @@ double MotionSupervisor::step_allowed_rad(uint32_t cycles) const {
 }
 
 Verdict MotionSupervisor::check_feedback(const MotionSample& s) {
+  // The feedback a restart was seeded with, judged again in its own cycle: nothing new.
+  if (have_last_ && s.cycle == last_cycle_ && s.position_counts == last_counts_) return {};
   const double q = cfg_.encoder.joint_rad(s.position_counts);
 
   // Feedback jump, against the previous valid feedback of this run.

@@ -69,12 +69,19 @@ struct SupervisionPeaks {
 class MotionSupervisor {
  public:
   void configure(const MotionSupervisorConfig& c) { cfg_ = c; }
-  // Every run of cycles starts again (the loop closed, a stop began): nothing carried over.
-  void restart() {
+  // Every run of cycles starts again (the loop closed, a stop began): the counts of the
+  // following error, saturation and frozen rules start from zero; the jump rule goes on from
+  // the feedback of that cycle (`counts` in `cycle`, the reference then `q_d_rad`), so that the
+  // first supervised cycle is judged too.
+  void restart(int32_t counts, uint32_t cycle, double q_d_rad) {
     fe_run_ = 0;
     sat_run_ = 0;
-    have_last_ = false;
+    have_last_ = true;
+    last_counts_ = counts;
+    last_cycle_ = cycle;
     still_run_ = 0;
+    still_q_d_rad_ = q_d_rad;
+    still_travel_rad_ = 0;
   }
   Verdict check_feedback(const MotionSample& s);
   Verdict check_tracking(const MotionSample& s);
