@@ -15,3 +15,16 @@ target_compile_definitions(joint_integration_tests PRIVATE
   DSERVO_FW_EXAMPLES="${PROJECT_SOURCE_DIR}/firmware/app/examples")
 target_include_directories(joint_integration_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 add_dependencies(joint_integration_tests dservo-canbus dservo-fw standin_drive)
+
+# dservo-fw when the SYNC producer or the broker dies: fault, summary, exit status 5.
+dservo_add_test(joint_fw_loss_tests integration
+  SOURCES ${CMAKE_CURRENT_LIST_DIR}/joint_fw_loss_test.cpp
+  LIBS dservo_hal nlohmann_json::nlohmann_json
+  TIMEOUT 120)
+target_compile_definitions(joint_fw_loss_tests PRIVATE
+  DSERVO_CANBUS_EXE="$<TARGET_FILE:dservo-canbus>"
+  DSERVO_FW_EXE="$<TARGET_FILE:dservo-fw>"
+  STANDIN_DRIVE_EXE="$<TARGET_FILE:standin_drive>"
+  DSERVO_FW_EXAMPLES="${PROJECT_SOURCE_DIR}/firmware/app/examples")
+target_include_directories(joint_fw_loss_tests PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+add_dependencies(joint_fw_loss_tests dservo-canbus dservo-fw standin_drive)
