@@ -471,7 +471,9 @@ TEST(JointAllocation, StepNeverAllocates) {
     in = r.drive.produce();  // (allocates: outside the window)
     if (k == 1000) in.push_back(nmt_frame(0x02, 0x41));
     if (k == 1100) in.push_back(nmt_frame(0x81, 0x41));
+    if (k == 1700) r.drive.theta_rad += 5;  // feedback jump: STO (the stop paths allocate nothing)
     StepInputs si;
+    si.fault_reset = k == 1800;
     si.cycle = r.cycle++;
     si.frames = in.data();
     si.frame_count = in.size();
@@ -481,6 +483,10 @@ TEST(JointAllocation, StepNeverAllocates) {
     for (std::size_t i = 0; i < out.count; ++i) r.drive.receive(out.frames[i]);
   }
   EXPECT_EQ(during, 0);
+  const Counters n = j.counters();
+  EXPECT_EQ(n.ss1_stops, 1u);  // the NMT stop mid-run (the reset comes to a stopped node)
+  EXPECT_EQ(n.faults_by_kind[static_cast<std::size_t>(FaultKind::kFeedbackJump)], 1u);
+  EXPECT_EQ(n.fault_resets, 1u);
 }
 
 }  // namespace

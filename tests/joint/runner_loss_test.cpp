@@ -10,6 +10,7 @@
 
 #include "dservo/app/joint_port.hpp"
 #include "dservo/app/lockstep_runner.hpp"
+#include "dservo/app/realtime_runner.hpp"
 #include "dservo/buslink/frame_bridge.hpp"
 #include "dservo/hal/clock.h"
 #include "dservo/joint/joint.hpp"
@@ -33,6 +34,7 @@ class ScriptedBus final : public hal::CanBus {
   std::atomic<bool>* stop = nullptr;
   hal::TimeNs stop_after_ns = 0;
   uint64_t sent = 0;
+  int64_t per_frame_ns = 1'000'000;  // the clock's advance per frame handed out
 
   hal::Status send(const hal::CanFrame&, hal::Timeout) noexcept override {
     ++sent;
@@ -40,7 +42,7 @@ class ScriptedBus final : public hal::CanBus {
   }
   hal::Status receive(hal::CanFrame& f, hal::Timeout t) noexcept override {
     if (!queue.empty()) {
-      clock_.advance_ns(1'000'000);
+      clock_.advance_ns(per_frame_ns);
       f = queue.front();
       queue.pop_front();
       return hal::Status::ok;
@@ -137,6 +139,29 @@ TEST(RunnerLoss, ADisconnectedBusIsBusLostAtOnce) {
   EXPECT_EQ(j.fault(), joint::FaultKind::kBusLost);
   EXPECT_EQ(j.counters().fault_first_cycle[static_cast<std::size_t>(joint::FaultKind::kBusLost)],
             3u);
+}
+
+// Realtime: the SYNCs of the first tick, then none; the loss is declared in the tick 50
+// periods later (the timer's cycles, on the clock).
+TEST(RunnerLoss, RealtimeNoSyncForTheConfiguredCyclesIsSyncLost) {
+  hal::ManualClock clock;
+  ScriptedBus bus(clock);
+  bus.per_frame_ns = 0;
+  queue_syncs(bus, 3);
+  std::atomic<bool> stop{false};
+  bus.stop = &stop;
+  bus.stop_after_ns = 10'000'000'000;
+  joint::Joint<D> j;
+  ASSERT_TRUE(j.init(config()).ok());
+  app::JointPort<D> port(j, bus, nullptr);
+  port.start();
+  app::RealtimeRunner<D> runner(port, clock);
+  app::RunControl ctl;
+  ctl.stop = &stop;
+  EXPECT_EQ(runner.run(ctl), app::RunEnd::kSyncLost);
+  EXPECT_EQ(j.fault(), joint::FaultKind::kSyncLost);
+  EXPECT_EQ(j.counters().fault_first_cycle[static_cast<std::size_t>(joint::FaultKind::kSyncLost)],
+            50u);
 }
 
 }  // namespace
