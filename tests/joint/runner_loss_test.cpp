@@ -36,7 +36,10 @@ class ScriptedBus final : public hal::CanBus {
   uint64_t sent = 0;
   int64_t per_frame_ns = 1'000'000;  // the clock's advance per frame handed out
 
+  int64_t stall_on_send_ns = 0;  // the node itself stalls this long in every send
+
   hal::Status send(const hal::CanFrame&, hal::Timeout) noexcept override {
+    clock_.advance_ns(stall_on_send_ns);
     ++sent;
     return hal::Status::ok;
   }
@@ -162,6 +165,26 @@ TEST(RunnerLoss, RealtimeNoSyncForTheConfiguredCyclesIsSyncLost) {
   EXPECT_EQ(j.fault(), joint::FaultKind::kSyncLost);
   EXPECT_EQ(j.counters().fault_first_cycle[static_cast<std::size_t>(joint::FaultKind::kSyncLost)],
             50u);
+}
+
+// A node that was itself stalled past the timeout (here: in each of its sends) takes the
+// SYNCs that came meanwhile before it judges the SYNC lost: every queued cycle is stepped.
+TEST(RunnerLoss, AStalledNodeTakesTheQueuedSyncsFirst) {
+  hal::ManualClock clock;
+  ScriptedBus bus(clock);
+  bus.per_frame_ns = 0;
+  queue_syncs(bus, 5);
+  joint::Joint<D> j;
+  ASSERT_TRUE(j.init(config()).ok());
+  app::JointPort<D> port(j, bus, nullptr);
+  port.start();
+  const uint64_t sent_at_start = bus.sent;
+  bus.stall_on_send_ns = 60'000'000;  // > the 50 ms SYNC timeout
+  app::LockstepRunner<D> runner(port, clock, app::LockstepConfig{});
+  EXPECT_EQ(runner.run(app::RunControl{}), app::RunEnd::kSyncLost);
+  EXPECT_GT(bus.sent, sent_at_start);  // the stalls happened
+  EXPECT_EQ(runner.counters().sync_seen, 5u);
+  EXPECT_EQ(port.stats().cycles, 6u);  // the 5 cycles, then the one that latches the loss
 }
 
 }  // namespace

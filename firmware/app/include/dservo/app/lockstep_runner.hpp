@@ -9,7 +9,8 @@
 // drive the same logic frame by frame (on_frame(), then finish_cycle()).
 //
 // A dead SYNC producer is a fault, not a hang: once the first SYNC has come, no new SYNC for
-// the joint's supervision.sync_lost_periods periods on the clock ends the loop with one more
+// the joint's supervision.sync_lost_periods periods on the clock (and none queued: a node that
+// was itself stalled takes what came meanwhile first) ends the loop with one more
 // step (the cycle after the last) in which the joint latches sync_lost (STO); a bus that
 // reports itself disconnected does the same with bus_lost. Before the first SYNC the node
 // waits as long as it takes (a SYNC producer may start later; whoever starts both watches).
@@ -55,14 +56,16 @@ class LockstepRunner {
       if (ctl.stopped()) return RunEnd::kStopped;
       if (ctl.cycles_done(port_.stats().cycles)) return RunEnd::kCycles;
       int64_t wait_ns = kReceiveWait_ns;
+      bool overdue = false;  // the SYNC is late: what is queued still counts, then it is lost
       if (sync_.started()) {
         const int64_t left = sync_timeout_ns - hal::elapsed_ns(clock_.now_ns(), last_sync);
-        if (left <= 0) return lose(RunEnd::kSyncLost);
-        if (left < wait_ns) wait_ns = left;
+        overdue = left <= 0;
+        if (left < wait_ns) wait_ns = overdue ? 0 : left;
       }
       hal::CanFrame h;
       const hal::Status s = bus.receive(h, hal::Timeout::from_ns(wait_ns));
       if (s == hal::Status::disconnected) return lose(RunEnd::kBusLost);
+      if (s != hal::Status::ok && overdue) return lose(RunEnd::kSyncLost);
       if (s != hal::Status::ok) {
         ++counters_.sync_timeouts;
         if (!sync_.started() && hal::elapsed_ns(clock_.now_ns(), last_hb) >= kAnnounce_ns) {
