@@ -43,6 +43,7 @@ struct Rig {
   void step(std::vector<dp::Frame> frames, StepInputs extra = {}) {
     if (tamper) tamper(frames);
     extra.cycle = cycle;
+    extra.sync_counter = drive.sync_counter;  // the cycle drive.produce() made
     extra.frames = frames.data();
     extra.frame_count = frames.size();
     joint.step(extra, out);

@@ -168,7 +168,7 @@ TEST(RunnerLoss, RealtimeNoSyncForTheConfiguredCyclesIsSyncLost) {
 }
 
 // A node that was itself stalled past the timeout (here: in each of its sends) takes the
-// SYNCs that came meanwhile before it judges the SYNC lost: every queued cycle is stepped.
+// SYNCs that came meanwhile before it judges the SYNC lost (answering the newest of them).
 TEST(RunnerLoss, AStalledNodeTakesTheQueuedSyncsFirst) {
   hal::ManualClock clock;
   ScriptedBus bus(clock);
@@ -184,7 +184,10 @@ TEST(RunnerLoss, AStalledNodeTakesTheQueuedSyncsFirst) {
   EXPECT_EQ(runner.run(app::RunControl{}), app::RunEnd::kSyncLost);
   EXPECT_GT(bus.sent, sent_at_start);  // the stalls happened
   EXPECT_EQ(runner.counters().sync_seen, 5u);
-  EXPECT_EQ(port.stats().cycles, 6u);  // the 5 cycles, then the one that latches the loss
+  // Every queued SYNC was taken before the loss: it latches in the cycle after the newest.
+  EXPECT_EQ(runner.cycle(), 4u);
+  EXPECT_EQ(j.counters().fault_first_cycle[static_cast<std::size_t>(joint::FaultKind::kSyncLost)],
+            5u);
 }
 
 }  // namespace

@@ -38,17 +38,21 @@ class JointPort {
   // protocol frame, which is then never acted on.
   bool to_protocol(const hal::CanFrame& h, protocol::Frame& f) { return bridge_.to_protocol(h, f); }
 
-  // One step of cycle `cycle` with the frames taken since the last one.
-  void step(uint32_t cycle, uint32_t deadline_misses, bool fault_reset) {
+  // One step of cycle `cycle` (its SYNC counter `sync_counter`, 0: none) with the frames taken
+  // since the last one.
+  void step(uint32_t cycle, uint8_t sync_counter, uint32_t deadline_misses, bool fault_reset) {
     joint::StepInputs in;
+    in.sync_counter = sync_counter;
     in.deadline_misses = deadline_misses;
     in.fault_reset = fault_reset;
     run_step(cycle, in);
   }
   // The step in which the runner reports a loss: no SYNC for the configured periods, or the
-  // bus gone. The joint faults (STO) on it; the runner then ends its loop.
+  // bus gone. The joint faults (STO) on it; the runner then ends its loop. No new SYNC came:
+  // the last cycle's binding.
   void step_lost(uint32_t cycle, bool sync_lost, bool bus_lost) {
     joint::StepInputs in;
+    in.sync_counter = last_sync_counter_;
     in.sync_lost = sync_lost;
     in.bus_lost = bus_lost;
     run_step(cycle, in);
@@ -58,6 +62,7 @@ class JointPort {
   void shut_down() {
     joint::StepInputs in;
     in.cycle = last_cycle_ + 1;
+    in.sync_counter = last_sync_counter_;  // the last cycle's binding: no new SYNC came
     in.shutdown = true;
     joint_.step(in, out_);
     send_outputs();
@@ -91,6 +96,7 @@ class JointPort {
     if (telemetry_ != nullptr) telemetry_->row(out_.telemetry);
     batch_.clear();
     last_cycle_ = cycle;
+    last_sync_counter_ = in.sync_counter;
   }
   void send_outputs() {
     for (std::size_t i = 0; i < out_.count; ++i) send(out_.frames[i]);
@@ -104,6 +110,7 @@ class JointPort {
   joint::StepOutputs out_;
   RunStats stats_;
   uint32_t last_cycle_ = 0;
+  uint8_t last_sync_counter_ = 0;
   uint64_t send_failures_ = 0;
 };
 

@@ -30,6 +30,7 @@ class RealtimeRunner {
     hal::PeriodicTimer timer(clock_, period_ns);
     timer.start();
     uint32_t cycle = 0;
+    uint8_t sync_counter = 0;  // of the newest SYNC taken; 0: none yet
     bool first = true;
     bool sync_seen = false;
     uint32_t last_sync_cycle = 0;
@@ -53,6 +54,7 @@ class RealtimeRunner {
         if (protocol::sync::decode_sync(f, sy)) {
           sync_seen = true;
           last_sync_cycle = cycle;
+          sync_counter = protocol::sync::binding_counter(sy);
         }
         port_.take(f);
       }
@@ -66,7 +68,8 @@ class RealtimeRunner {
         end = RunEnd::kSyncLost;
         break;
       }
-      port_.step(cycle, static_cast<uint32_t>(t.missed), ctl.take_fault_reset());
+      // The cyclic frames are bound to the newest SYNC that came (protocol/e2e.hpp).
+      port_.step(cycle, sync_counter, static_cast<uint32_t>(t.missed), ctl.take_fault_reset());
     }
     wake_ = timer.latency();
     return end;

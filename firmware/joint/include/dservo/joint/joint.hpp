@@ -115,6 +115,10 @@ struct StepInputs {
   uint32_t deadline_misses = 0;  // deadlines missed since the previous step
   bool sync_lost = false;        // the runner saw no SYNC for sync_lost_periods: fault (STO)
   bool bus_lost = false;         // the runner's bus went away: fault (STO)
+  // The counter of this cycle's SYNC (1..0x1019): the drive's TPDO1 is accepted only with the
+  // alive counter it binds (a_k = s_k mod 15), and the RPDO1 carries it. 0: the SYNC had no
+  // counter (or none came yet): nothing can be bound, no TPDO1 is accepted and no RPDO1 sent.
+  uint8_t sync_counter = 0;
 };
 
 inline constexpr std::size_t kMaxOutFrames = 8;
@@ -201,7 +205,7 @@ class Joint {
   ControlStep<S> control_{};
   SafeStop stop_{};
   DriveCommand cmd_{};
-  proto::E2ESender cmd_tx_{};
+  uint8_t sync_counter_ = 0;  // StepInputs::sync_counter of the cycle being stepped
   Counters counters_{};  // those of the joint itself (the pieces keep their own)
   uint32_t cycle_ = 0;   // the cycle being stepped
   bool hold_on_enable_ = false;  // the next loop closure holds (every start-up but the first)
