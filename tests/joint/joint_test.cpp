@@ -9,7 +9,7 @@
 
 #include "dservo/app/alloc_count.hpp"
 #include "dservo/joint/joint.hpp"
-#include "scripted_drive.hpp"
+#include "joint_rig.hpp"
 #include "textbook_joint.hpp"
 
 namespace dservo::joint {
@@ -20,78 +20,6 @@ using dservo::testing::ScriptedDrive;
 using D = control::FloatScalars<double>;
 
 using dservo::testing::textbook_config;
-
-// One joint and one drive, stepped cycle by cycle; the joint's frames go to the drive at once.
-template <class S = D>
-struct Rig {
-  Joint<S> joint;
-  ScriptedDrive drive;
-  StepOutputs out;
-  uint32_t cycle = 0;
-  std::vector<dp::Frame> sent;  // everything the joint emitted, in order
-  std::vector<uint32_t> sent_cycle;
-  // Per-cycle hook on the drive's frames before the joint sees them.
-  std::function<void(std::vector<dp::Frame>&)> tamper;
-
-  explicit Rig(const JointConfig& c) {
-    EXPECT_TRUE(joint.init(c).ok());
-    joint.start(out);
-    forward();
-    drive.receive(drive.boot());  // (a drive ignores its own boot-up; keeps the API symmetric)
-  }
-  void forward() {
-    for (std::size_t i = 0; i < out.count; ++i) {
-      sent.push_back(out.frames[i]);
-      sent_cycle.push_back(cycle);
-      drive.receive(out.frames[i]);
-    }
-  }
-  void step(std::vector<dp::Frame> frames, StepInputs extra = {}) {
-    if (tamper) tamper(frames);
-    extra.cycle = cycle;
-    extra.sync_counter = drive.sync_counter;  // the cycle drive.produce() made
-    extra.frames = frames.data();
-    extra.frame_count = frames.size();
-    joint.step(extra, out);
-    forward();
-    ++cycle;
-  }
-  void run(int n, StepInputs extra = {}) {
-    for (int i = 0; i < n; ++i) step(drive.produce(), extra);
-  }
-  bool run_until(Phase p, int max_cycles) {
-    for (int i = 0; i < max_cycles; ++i) {
-      if (joint.phase() == p) return true;
-      step(drive.produce());
-    }
-    return joint.phase() == p;
-  }
-  std::vector<dp::Frame> sent_since(std::size_t from, uint32_t id) const {
-    std::vector<dp::Frame> v;
-    for (std::size_t i = from; i < sent.size(); ++i) {
-      if (sent[i].id == id) v.push_back(sent[i]);
-    }
-    return v;
-  }
-  std::vector<dp::emcy::Emergency> emcys_since(std::size_t from) const {
-    std::vector<dp::emcy::Emergency> v;
-    for (std::size_t i = from; i < sent.size(); ++i) {
-      uint8_t n;
-      dp::emcy::Emergency e;
-      if (dp::emcy::decode_emcy(sent[i], n, e)) v.push_back(e);
-    }
-    return v;
-  }
-};
-
-dp::Frame nmt_frame(uint8_t cs, uint8_t node) {  // what `cansend vcan0 000#<cs><node>` puts out
-  dp::Frame f;
-  f.id = 0;
-  f.len = 2;
-  f.data[0] = cs;
-  f.data[1] = node;
-  return f;
-}
 
 TEST(JointStartup, SendsBootUpThenConfiguresDriveBySdoInOrderThenStartsIt) {
   Rig<> r(textbook_config());
@@ -301,14 +229,28 @@ TEST(JointNmt, StopSilencesPdosStartRestartsTheSequence) {
   in.push_back(nmt_frame(0x02, 0x41));  // cansend vcan0 000#0241
   const std::size_t mark = r.sent.size();
   r.step(in);
+  // With the loop closed the stop comes first: a controlled stop (the joint is at rest, so
+  // it ends after rest_cycles), torque off by disable operation, then NMT stop.
+  EXPECT_EQ(r.joint.phase(), Phase::kStopping);
+  EXPECT_EQ(r.joint.nmt_state(), dp::nmt::NodeState::kOperational);
   r.run(300);
   EXPECT_EQ(r.joint.nmt_state(), dp::nmt::NodeState::kStopped);
   EXPECT_EQ(r.joint.node_view(), NodeView::kStopped);
-  EXPECT_TRUE(r.sent_since(mark, 0x201).empty());  // not one RPDO1 after the stop
-  // The drive was sent to pre-operational (it leaves Operation enabled).
+  EXPECT_EQ(r.joint.counters().nmt_stops, 1u);
+  EXPECT_EQ(r.joint.counters().stops_at_rest, 1u);
+  // RPDO1s only until the NMT stop took effect, the last one disable operation.
   const auto nmts = r.sent_since(mark, 0x000);
   ASSERT_EQ(nmts.size(), 1u);
   EXPECT_EQ(nmts[0].data[0], 0x80);
+  std::size_t last_rpdo = 0, nmt_at = 0;
+  for (std::size_t i = mark; i < r.sent.size(); ++i) {
+    if (r.sent[i].id == 0x201) last_rpdo = i;
+    if (r.sent[i].id == 0x000 && nmt_at == 0) nmt_at = i;
+  }
+  ASSERT_GT(last_rpdo, 0u);
+  EXPECT_LT(last_rpdo, nmt_at);  // not one RPDO1 after the stop
+  EXPECT_EQ(r.sent[last_rpdo].data[2] | (r.sent[last_rpdo].data[3] << 8),
+            dp::cia402::cw::kCmdDisableOperation);
   EXPECT_EQ(r.drive.nmt.state, dp::nmt::NodeState::kPreOperational);
   // Heartbeats go on, reporting Stopped.
   const auto hb = r.sent_since(mark, 0x741);
@@ -331,6 +273,8 @@ TEST(JointNmt, CommandsForOtherNodesAreIgnoredBroadcastIsObeyed) {
   in = r.drive.produce();
   in.push_back(nmt_frame(0x80, 0x00));  // all nodes: pre-operational
   r.step(in);
+  EXPECT_EQ(r.joint.phase(), Phase::kStopping);  // a controlled stop first
+  r.run(50);
   EXPECT_EQ(r.joint.nmt_state(), dp::nmt::NodeState::kPreOperational);
   EXPECT_EQ(r.joint.node_view(), NodeView::kPreOperational);
 }
@@ -432,11 +376,18 @@ TEST(JointLimits, PositionOutsideRangeFaultsWithReferenceLimit) {
   JointConfig c = textbook_config();
   c.limits.q_max_rad = 0.3;
   c.trajectory.q1_rad = 0.29;
+  c.supervision.following_error_window_rad = 1.0;  // the limit, not the lag, is under test
   Rig<> r(c);
   ASSERT_TRUE(r.run_until(Phase::kRunning, 200));
-  r.drive.theta_rad = 0.31 * 100;  // the joint is pushed beyond its limit
-  r.run(1);
+  // The joint is pushed beyond its limit at 8 mrad per cycle: a motion the joint can make (a
+  // larger step in one cycle is implausible feedback, not a limit).
+  for (int k = 0; k < 300 && r.joint.fault() == FaultKind::kNone; ++k) {
+    r.drive.theta_rad += 0.008 * 100;
+    r.run(1);
+  }
   EXPECT_EQ(r.joint.fault(), FaultKind::kPositionLimit);
+  EXPECT_GT(r.drive.theta_rad / 100, 0.3);
+  EXPECT_LT(r.drive.theta_rad / 100, 0.3 + 0.008 + 1e-3);
   const auto e = r.emcys_since(0);
   ASSERT_EQ(e.size(), 1u);
   EXPECT_EQ(e[0].error_code, 0x8612);
@@ -522,7 +473,9 @@ TEST(JointAllocation, StepNeverAllocates) {
     in = r.drive.produce();  // (allocates: outside the window)
     if (k == 1000) in.push_back(nmt_frame(0x02, 0x41));
     if (k == 1100) in.push_back(nmt_frame(0x81, 0x41));
+    if (k == 1700) r.drive.theta_rad += 5;  // feedback jump: STO (the stop paths allocate nothing)
     StepInputs si;
+    si.fault_reset = k == 1800;
     si.cycle = r.cycle++;
     si.sync_counter = r.drive.sync_counter;
     si.frames = in.data();
@@ -533,6 +486,10 @@ TEST(JointAllocation, StepNeverAllocates) {
     for (std::size_t i = 0; i < out.count; ++i) r.drive.receive(out.frames[i]);
   }
   EXPECT_EQ(during, 0);
+  const Counters n = j.counters();
+  EXPECT_EQ(n.ss1_stops, 1u);  // the NMT stop mid-run (the reset comes to a stopped node)
+  EXPECT_EQ(n.faults_by_kind[static_cast<std::size_t>(FaultKind::kFeedbackJump)], 1u);
+  EXPECT_EQ(n.fault_resets, 1u);
 }
 
 }  // namespace
