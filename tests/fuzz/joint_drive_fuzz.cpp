@@ -240,6 +240,7 @@ void run(Bytes& in) {
   FUZZ_CHECK(a.init() && b.init(), "the harness's joint configuration is refused");
   std::vector<dp::Frame> history;
   bool clean = true;
+  uint8_t sync_counter = 0;  // SYNC k carries 1..240: the cyclic frames of cycle k are bound to it
   for (uint32_t k = 0; k < kMaxCycles; ++k) {
     const Op op = next_op(in);
     clean = clean && op.kind == Op::kPass;
@@ -268,8 +269,9 @@ void run(Bytes& in) {
       a.last_accepted = a.drive.counters().commands_accepted;
       b.last_accepted = b.drive.counters().commands_accepted;
     }
-    a.drive.on_sync(k, a.motor.sensors());
-    b.drive.on_sync(k, b.motor.sensors());
+    sync_counter = dp::sync::next_counter(sync_counter, dp::sync::kMaxOverflow);
+    a.drive.on_sync(k, sync_counter, a.motor.sensors());
+    b.drive.on_sync(k, sync_counter, b.motor.sensors());
     a.queue_drive_outputs();
     b.queue_drive_outputs();
 
@@ -283,6 +285,7 @@ void run(Bytes& in) {
     a.to_joint.clear();
     b.to_joint.clear();
     extra.cycle = k;
+    extra.sync_counter = sync_counter;
     jt::StepInputs ia = extra, ib = extra;
     ia.frames = fa.data();
     ia.frame_count = fa.size();
