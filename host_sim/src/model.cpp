@@ -200,7 +200,8 @@ class Reader {
                 "motor_mass_kg",
                 "carrier_link",
                 "motor_position_m",
-                "motor_axis"});
+                "motor_axis",
+                "dynamic_braking"});
     Drive d;
     {
       const YAML::Node g = node["gear_ratio"];
@@ -264,7 +265,26 @@ class Reader {
     if (std::abs(d.motor_axis.norm() - 1.0) > 1e-6) {
       fail(node["motor_axis"], path + ".motor_axis: " + detail::kAxisRule);
     }
+    {
+      const YAML::Node b = node["dynamic_braking"];
+      if (b.IsDefined()) {
+        if (!b.IsScalar() || (b.Scalar() != "true" && b.Scalar() != "false")) {
+          fail_value(b, path + ".dynamic_braking", "must be true or false");
+        }
+        d.dynamic_braking = b.Scalar() == "true";
+      }
+    }
     return d;
+  }
+
+  Brake brake(const YAML::Node& node, const std::string& path) const {
+    check_keys(node, path, {"holding_torque_Nm", "engage_delay_s", "release_delay_s"});
+    Brake b;
+    b.holding_torque_Nm =
+        number(node, path, "holding_torque_Nm", detail::kHoldingTorque, std::nullopt);
+    b.engage_delay_s = number(node, path, "engage_delay_s", detail::kBrakeDelay, 0.0);
+    b.release_delay_s = number(node, path, "release_delay_s", detail::kBrakeDelay, 0.0);
+    return b;
   }
 
   ArmModel model(const YAML::Node& root) const {
@@ -283,7 +303,7 @@ class Reader {
       const YAML::Node j = joints[k];
       const std::string path = "joints[" + std::to_string(k) + "]";
       if (!j.IsMap()) fail_value(j, path, "must be a mapping");
-      check_keys(j, path, {"name", "dh", "limits_rad", "link", "drive"});
+      check_keys(j, path, {"name", "dh", "limits_rad", "link", "drive", "brake"});
       Joint joint;
       joint.name = string(j, path, "name", "joint" + std::to_string(k + 1));
       const YAML::Node dh = map(j, path, "dh", true);
@@ -305,6 +325,8 @@ class Reader {
       }
       joint.link = mass_properties(map(j, path, "link", true), path + ".link", true);
       joint.drive = drive(map(j, path, "drive", true), path + ".drive", static_cast<int>(k));
+      const YAML::Node br = map(j, path, "brake", false);
+      if (br.IsDefined()) joint.brake = brake(br, path + ".brake");
       m.joints.push_back(joint);
     }
     const YAML::Node p = map(root, "", "payload", false);
@@ -395,6 +417,10 @@ void validate_model(const ArmModel& m) {
     if (std::abs(d.motor_axis.norm() - 1.0) > 1e-6) {
       fail_code(m, q + ".motor_axis: " + detail::kAxisRule);
     }
+    check_range(m, j.brake.holding_torque_Nm, p + ".brake.holding_torque_Nm",
+                detail::kHoldingTorque);
+    check_range(m, j.brake.engage_delay_s, p + ".brake.engage_delay_s", detail::kBrakeDelay);
+    check_range(m, j.brake.release_delay_s, p + ".brake.release_delay_s", detail::kBrakeDelay);
   }
   check_mass_properties(m, m.payload, "payload");
   if (m.has_payload_change) {

@@ -66,6 +66,8 @@ inline const Range kPositiveSmall = positive(1e3);
 inline const Range kElectrical = positive(1e5);
 inline const Range kEncoderCpr = closed(1.0, 1073741824.0);
 inline const Range kTime = non_negative(1e6);
+inline const Range kHoldingTorque = non_negative(1e6);
+inline const Range kBrakeDelay = non_negative(10.0);
 
 inline const char* kGearRule = "must be nonzero with |k_r| in [1, 10000] (sign = direction)";
 inline const char* kInertiaRule =

@@ -41,6 +41,8 @@ Plant::Plant(ArmModel model, PlantConfig config)
     schedule_payload_change(model_.payload_change.time_s, model_.payload_change.payload);
   }
   v_c_V_ = JointVector::Zero(n_);
+  slip_sign_ = JointVector::Zero(n_);
+  brake_torque_Nm_ = JointVector::Zero(n_);
   JointVector q0 = JointVector::Zero(n_);
   reset(q0, JointVector::Zero(n_));
 }
@@ -91,16 +93,113 @@ void Plant::electrical(const JointVector& qd_rad_s, Electrical& e) const {
 void Plant::set_locked_joints(std::uint32_t mask) {
   const std::uint32_t all = (1u << static_cast<unsigned>(n_)) - 1u;
   locked_mask_ = mask & all;
+  hold_mask_ = locked_mask_;
   for (int i = 0; i < n_; ++i) {
     if ((locked_mask_ >> i) & 1u) qd_rad_s_[i] = 0.0;
   }
   sample(0.0);
 }
 
+void Plant::command_brakes(std::uint32_t engaged_mask) {
+  const std::uint32_t all = (1u << static_cast<unsigned>(n_)) - 1u;
+  engaged_mask &= all;
+  for (int i = 0; i < n_; ++i) {
+    const std::uint32_t bit = 1u << static_cast<unsigned>(i);
+    if ((engaged_mask & bit) == (brake_commanded_ & bit)) continue;  // no new command
+    const Brake& b = model_.joints[static_cast<std::size_t>(i)].brake;
+    const bool engage = (engaged_mask & bit) != 0u;
+    brake_change_time_s_[static_cast<std::size_t>(i)] =
+        time_s_ + (engage ? b.engage_delay_s : b.release_delay_s);
+  }
+  brake_commanded_ = engaged_mask;
+  update_brakes(time_s_);
+}
+
+void Plant::set_brakes(std::uint32_t engaged_mask) {
+  const std::uint32_t all = (1u << static_cast<unsigned>(n_)) - 1u;
+  brake_commanded_ = engaged_mask & all;
+  brake_engaged_ = brake_commanded_;
+  sample(0.0);
+}
+
+void Plant::update_brakes(double t_s) {
+  // A pending change acts at the first sub-step boundary at or after its time (the boundaries
+  // are sums of sub-steps: 1e-9 s absorbs their rounding, far below a sub-step).
+  const std::uint32_t pending = brake_commanded_ ^ brake_engaged_;
+  if (pending == 0u) return;
+  for (int i = 0; i < n_; ++i) {
+    const std::uint32_t bit = 1u << static_cast<unsigned>(i);
+    if ((pending & bit) != 0u && t_s >= brake_change_time_s_[static_cast<std::size_t>(i)] - 1e-9) {
+      brake_engaged_ = (brake_engaged_ & ~bit) | (brake_commanded_ & bit);
+    }
+  }
+}
+
+void Plant::classify_brakes(const JointVector& q_rad, const JointVector& qd_rad_s,
+                            const JointVector& tau_Nm) {
+  hold_mask_ = locked_mask_;
+  slip_sign_.setZero(n_);
+  brake_torque_Nm_.setZero(n_);
+  const std::uint32_t active = brake_engaged_ & ~locked_mask_;
+  if (active == 0u) return;  // the free arm (and the held joints): nothing to decide
+  std::uint32_t at_rest = 0;
+  for (int i = 0; i < n_; ++i) {
+    const std::uint32_t bit = 1u << static_cast<unsigned>(i);
+    if ((active & bit) == 0u) continue;
+    if (qd_rad_s[i] != 0.0) {
+      slip_sign_[i] = qd_rad_s[i] > 0.0 ? 1.0 : -1.0;
+    } else {
+      at_rest |= bit;
+    }
+  }
+  if (at_rest != 0u) {
+    // Stick first: the joints at rest held, the others under their torques; the torque each
+    // brake must supply is then row i of (1) minus the joint torque, ID(q, q̇, q̈)_i − τ_i.
+    JointVector tau = tau_Nm;
+    for (int i = 0; i < n_; ++i) {
+      if (slip_sign_[i] != 0.0) {
+        tau[i] -= model_.joints[static_cast<std::size_t>(i)].brake.holding_torque_Nm *
+                  slip_sign_[i];
+      }
+    }
+    JointVector qdd(n_);
+    dyn_.forward_dynamics(config_.forward_dynamics, q_rad, qd_rad_s, tau, locked_mask_ | at_rest,
+                          qdd);
+    JointVector id(n_);
+    dyn_.inverse_dynamics(q_rad, qd_rad_s, qdd, id);
+    for (int i = 0; i < n_; ++i) {
+      const std::uint32_t bit = 1u << static_cast<unsigned>(i);
+      if ((at_rest & bit) == 0u) continue;
+      const double need = id[i] - tau[i];
+      const double h = model_.joints[static_cast<std::size_t>(i)].brake.holding_torque_Nm;
+      if (std::fabs(need) <= h) {
+        hold_mask_ |= bit;  // static friction: stays put
+        brake_torque_Nm_[i] = need;
+      } else {
+        slip_sign_[i] = need > 0.0 ? -1.0 : 1.0;  // moves the way the net torque pushes
+      }
+    }
+  }
+  for (int i = 0; i < n_; ++i) {
+    if (slip_sign_[i] != 0.0) {
+      brake_torque_Nm_[i] =
+          -model_.joints[static_cast<std::size_t>(i)].brake.holding_torque_Nm * slip_sign_[i];
+    }
+  }
+}
+
 void Plant::solve_acceleration(const JointVector& q_rad, const JointVector& qd_rad_s,
                                const JointVector& tau_Nm, JointVector& qdd_rad_s2) const {
-  dyn_.forward_dynamics(config_.forward_dynamics, q_rad, qd_rad_s, tau_Nm, locked_mask_,
-                        qdd_rad_s2);
+  if (hold_mask_ == locked_mask_ && (brake_engaged_ & ~locked_mask_) == 0u) {
+    dyn_.forward_dynamics(config_.forward_dynamics, q_rad, qd_rad_s, tau_Nm, locked_mask_,
+                          qdd_rad_s2);
+    return;
+  }
+  JointVector tau = tau_Nm;
+  for (int i = 0; i < n_; ++i) {
+    if (slip_sign_[i] != 0.0) tau[i] += brake_torque_Nm_[i];  // kinetic: −H s
+  }
+  dyn_.forward_dynamics(config_.forward_dynamics, q_rad, qd_rad_s, tau, hold_mask_, qdd_rad_s2);
 }
 
 void Plant::acceleration(const JointVector& q_rad, const JointVector& qd_rad_s,
@@ -146,9 +245,30 @@ void Plant::advance(double period_s) {
       pending_payload_ = false;
       payload_changed_ = true;
     }
+    update_brakes(time_s_);
+    if ((brake_engaged_ & ~locked_mask_) != 0u) {
+      Electrical e;
+      electrical(qd_rad_s_, e);
+      classify_brakes(q_rad_, qd_rad_s_, e.tau_joint_Nm);
+    } else {
+      hold_mask_ = locked_mask_;  // every brake released: the arm (and its held joints) free
+      slip_sign_.setZero(n_);
+      brake_torque_Nm_.setZero(n_);
+    }
     x.head(n_) = q_rad_;
     x.tail(n_) = qd_rad_s_;
     rk4_step(x, h, deriv);
+    for (int i = 0; i < n_; ++i) {
+      // A slipping joint that reaches or passes rest within the sub-step stops there, at the
+      // point where a constant deceleration from q̇ to the step's end velocity stops it
+      // (t_c = h q̇0 / (q̇0 − q̇1), q = q0 + q̇0 t_c / 2): exact for a constant net torque.
+      const double v1 = x[n_ + i];
+      if (slip_sign_[i] != 0.0 && v1 * slip_sign_[i] <= 0.0) {
+        const double v0 = qd_rad_s_[i];
+        x[i] = v0 == 0.0 ? q_rad_[i] : q_rad_[i] + 0.5 * v0 * (h * v0 / (v0 - v1));
+        x[n_ + i] = 0.0;
+      }
+    }
     q_rad_ = x.head(n_);
     qd_rad_s_ = x.tail(n_);
     apply_limits();
@@ -188,6 +308,8 @@ void Plant::sample(double period_s) {
     prev_counts_[i] = counts;
   }
 
+  update_brakes(time_s_);
+  classify_brakes(q_rad_, qd_rad_s_, e.tau_joint_Nm);
   TrueState& t = truth_;
   t.time_s = time_s_;
   t.q_rad = q_rad_;
@@ -204,6 +326,8 @@ void Plant::sample(double period_s) {
   t.current_A = e.current_A;
   t.tau_joint_Nm = e.tau_joint_Nm;
   coupling_torque_Nm(dyn_, model_, q_rad_, qd_rad_s_, t.qdd_rad_s2, b_bar_, t.coupling_d_Nm);
+  t.brake_torque_Nm = brake_torque_Nm_;
+  t.brakes_engaged = brake_engaged_;
   t.payload_changed = payload_changed_;
 }
 

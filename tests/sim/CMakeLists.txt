@@ -21,6 +21,9 @@ dservo_add_test(dservo_sim_model_test unit
 dservo_add_test(dservo_sim_plant_test sim
   SOURCES plant_test.cpp
   LIBS dservo_sim dservo_sim_test_support)
+dservo_add_test(dservo_sim_brake_test unit
+  SOURCES brake_test.cpp
+  LIBS dservo_sim dservo_sim_test_support)
 dservo_add_test(dservo_sim_alloc_test unit
   SOURCES alloc_test.cpp
   LIBS dservo_sim_nomalloc dservo_sim_test_support dservo_alloc_count)

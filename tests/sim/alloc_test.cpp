@@ -37,8 +37,14 @@ TEST(HotPath, PlantAdvanceAndDynamicsDoNotAllocate) {
     PlantConfig llt_config{10, 3, 7};
     llt_config.forward_dynamics = ForwardDynamics::kMassMatrix;
     Plant llt(m, llt_config);
+    // Brakes: engaged on every joint, released on joint 1 at 2 ms (stick, slip and release
+    // on the step).
+    Plant braked(m, PlantConfig{10, 3, 7});
+    braked.set_brakes((1u << m.dof()) - 1u);
     held.advance(1e-3);
     llt.advance(1e-3);
+    braked.advance(1e-3);
+    braked.command_brakes(((1u << m.dof()) - 1u) & ~1u);
     const int n = m.dof();
     JointVector q = JointVector::Constant(n, 0.2), qd = JointVector::Constant(n, 0.5);
     JointVector v = JointVector::Constant(n, 1.5), out(n), c(n), g(n);
@@ -69,6 +75,9 @@ TEST(HotPath, PlantAdvanceAndDynamicsDoNotAllocate) {
       held.advance(1e-3);
       llt.set_command_voltages(v);
       llt.advance(1e-3);
+      braked.set_command_voltages(v);
+      braked.advance(1e-3);
+      if (k == 10) braked.command_brakes(0u);
     }
     Eigen::internal::set_is_malloc_allowed(true);
     EXPECT_EQ(news() - before, 0) << file;

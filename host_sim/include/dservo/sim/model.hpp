@@ -77,6 +77,20 @@ struct Drive {
   int carrier_link = 0;
   Vec3 motor_position_m = Vec3::Zero();  ///< rotor centre, in the carrier's frame
   Vec3 motor_axis = Vec3::UnitZ();       ///< rotor spin axis (unit), in the carrier's frame
+  /// What a disabled amplifier does: false (the default) opens the power stage (armature
+  /// current 0 at once, inductance neglected); true shorts the armature (0 V: the back-EMF
+  /// brakes the motor, i = −k_v ω_m / R_a).
+  bool dynamic_braking = false;
+};
+
+/// The joint's holding brake (joint side). Engaged: it holds the joint at rest against any
+/// net torque up to holding_torque_Nm (static friction), beyond that the joint slips against a
+/// kinetic torque of holding_torque_Nm opposing the motion. A command takes effect after the
+/// delay (time from command to effect). A joint without a `brake:` entry has none (0 N·m).
+struct Brake {
+  double holding_torque_Nm = 0.0;
+  double engage_delay_s = 0.0;   ///< command "engage" to the brake holding
+  double release_delay_s = 0.0;  ///< command "release" to the brake free
 };
 
 struct Joint {
@@ -86,6 +100,7 @@ struct Joint {
   double q_max_rad = 3.141592653589793;
   MassProperties link;  ///< in this joint's link frame (frame l)
   Drive drive;
+  Brake brake;
 };
 
 /// A payload rigidly fixed to the last link (a point mass when the inertia is zero).

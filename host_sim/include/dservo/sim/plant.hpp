@@ -9,8 +9,22 @@
 //   τ_i = k_r (k_t i − τ_f)                            (joint side, through the gear)
 //   B(q) q̈ + C(q,q̇) q̇ + g(q) = τ                       (rotor terms included in B, C)
 // The electromechanical state is (q, q̇): with no inductance the current is algebraic.
+//
+// Holding brakes (joint side, model file `brake:`), commanded by command_brakes(): a command
+// takes effect at the first sub-step boundary at or after its time + the engage / release
+// delay. An engaged brake sticks a joint at rest while the torque it must supply to keep it
+// there is at most the holding torque H (static friction); otherwise the joint slips against
+// a kinetic torque −H sign(q̇) until q̇ reaches 0, where it sticks again. The decision is
+// taken at the start of each RK4 sub-step (the sub-step then integrates a smooth right-hand
+// side): a stuck joint is a held joint of the reduced dynamics for that sub-step (q̇ = q̈ = 0
+// exactly), a slipping one carries −H s with the slip direction s fixed over the sub-step,
+// and a slipping joint whose q̇ reaches or crosses 0 in a sub-step is put at rest where a
+// constant deceleration over the sub-step would have stopped it (exact for a constant net
+// torque; the other joints keep the sub-step's RK4 result).
+// Costs nothing while every brake is released.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <random>
 
@@ -46,6 +60,10 @@ struct TrueState {
   JointVector current_A;
   JointVector tau_joint_Nm;   ///< k_r (k_t i − friction)
   JointVector coupling_d_Nm;  ///< d of (7), motor side, with b̄ of the nominal model
+  /// Torque of the brakes on the joints (joint side): while stuck the holding torque needed,
+  /// while slipping −H sign(q̇), released 0. Held joints (set_locked_joints) report 0.
+  JointVector brake_torque_Nm;
+  std::uint32_t brakes_engaged = 0;  ///< bit i: joint i + 1's brake holds (after its delay)
   bool payload_changed = false;
 };
 
@@ -81,8 +99,19 @@ class Plant {
   /// and columns of (1) of the driven joints (the held joints' rows are the brake torques).
   /// Bits at or above dof() are ignored. 0 (the default) is the free arm, bit for bit the
   /// same as before the call. Locking all joints freezes the arm.
+  /// They are the joints whose brake is engaged and never released, with a holding torque
+  /// no torque exceeds (the wrist of a run that does not drive it, a mechanical block).
   void set_locked_joints(std::uint32_t mask);
   std::uint32_t locked_joints() const { return locked_mask_; }
+
+  /// Brake commands (bit i = joint i + 1 engaged), from now: each change takes effect after
+  /// that joint's engage or release delay (model file); a command equal to the pending one
+  /// does not restart its delay, one that returns to the present state cancels it.
+  void command_brakes(std::uint32_t engaged_mask);
+  /// The brake state at once, without delay (power-on state).
+  void set_brakes(std::uint32_t engaged_mask);
+  std::uint32_t brakes_engaged() const { return brake_engaged_; }
+  std::uint32_t brakes_commanded() const { return brake_commanded_; }
 
   /// q̈ at (q, q̇) with the held voltages (for tests and analysis); held joints give 0.
   void acceleration(const JointVector& q_rad, const JointVector& qd_rad_s,
@@ -99,6 +128,12 @@ class Plant {
                           const JointVector& tau_Nm, JointVector& qdd_rad_s2) const;
   void sample(double period_s);
   void apply_limits();
+  // Applies the brake commands whose delay has passed at time t.
+  void update_brakes(double t_s);
+  // Stick or slip of every engaged brake at the state (q, q̇) with joint torques tau: sets
+  // hold_mask_ (held + stuck), slip_sign_ and brake_torque_Nm_. No heap allocation.
+  void classify_brakes(const JointVector& q_rad, const JointVector& qd_rad_s,
+                       const JointVector& tau_Nm);
 
   ArmModel model_;
   PlantConfig config_;
@@ -107,6 +142,12 @@ class Plant {
   JointVector b_bar_;
   JointVector q_rad_, qd_rad_s_, v_c_V_;
   std::uint32_t locked_mask_ = 0;
+  std::uint32_t brake_engaged_ = 0;    // in effect
+  std::uint32_t brake_commanded_ = 0;  // last command
+  std::array<double, kMaxJoints> brake_change_time_s_{};  // when a pending command acts
+  std::uint32_t hold_mask_ = 0;        // locked | stuck: held joints of the reduced dynamics
+  JointVector slip_sign_;              // ±1 slipping against an engaged brake, 0 otherwise
+  JointVector brake_torque_Nm_;
   double time_s_ = 0.0;
   bool pending_payload_ = false;
   double payload_time_s_ = 0.0;
