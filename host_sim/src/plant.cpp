@@ -79,8 +79,10 @@ void Plant::electrical(const JointVector& qd_rad_s, Electrical& e) const {
   for (int i = 0; i < n_; ++i) {
     const Drive& d = model_.joints[static_cast<std::size_t>(i)].drive;
     const double w_m = d.gear_ratio * qd_rad_s[i];
-    const double v_a = clamp_abs(d.G_v * v_c_V_[i], d.V_max_V);
-    const double current = clamp_abs((v_a - d.k_v_V_s_rad * w_m) / d.R_a_ohm, d.I_max_A);
+    const bool open = ((open_mask_ >> i) & 1u) != 0u;
+    const double v_a = open ? 0.0 : clamp_abs(d.G_v * v_c_V_[i], d.V_max_V);
+    const double current =
+        open ? 0.0 : clamp_abs((v_a - d.k_v_V_s_rad * w_m) / d.R_a_ohm, d.I_max_A);
     const double coulomb = std::tanh(w_m / d.coulomb_smoothing_rad_s) *
                            (w_m > 0.0 ? d.coulomb_pos_Nm : d.coulomb_neg_Nm);
     const double friction = d.viscous_Nm_s_rad * w_m + coulomb;
@@ -113,6 +115,11 @@ void Plant::command_brakes(std::uint32_t engaged_mask) {
   }
   brake_commanded_ = engaged_mask;
   update_brakes(time_s_);
+}
+
+void Plant::set_power_stage_open(std::uint32_t open_mask) {
+  const std::uint32_t all = (1u << static_cast<unsigned>(n_)) - 1u;
+  open_mask_ = open_mask & all;
 }
 
 void Plant::set_brakes(std::uint32_t engaged_mask) {
@@ -328,6 +335,7 @@ void Plant::sample(double period_s) {
   coupling_torque_Nm(dyn_, model_, q_rad_, qd_rad_s_, t.qdd_rad_s2, b_bar_, t.coupling_d_Nm);
   t.brake_torque_Nm = brake_torque_Nm_;
   t.brakes_engaged = brake_engaged_;
+  t.power_stage_open = open_mask_;
   t.payload_changed = payload_changed_;
 }
 

@@ -3,7 +3,7 @@
 find_package(nlohmann_json 3 REQUIRED)
 dservo_add_test(dservo_drive_tests unit
   SOURCES drive_node_test.cpp locked_joints_test.cpp run_outputs_test.cpp sim_core_test.cpp
-          sim_fault_test.cpp
+          sim_fault_test.cpp brake_drive_test.cpp
   LIBS dservo_sim_drive dservo_sim_core dservo_sim_bus dservo_sim dservo_alloc_count
        nlohmann_json::nlohmann_json)
 target_compile_definitions(dservo_drive_tests PRIVATE

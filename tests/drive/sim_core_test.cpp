@@ -158,10 +158,11 @@ TEST(SimCore, ACycleWithoutItsValidRpdo1IsStaleAtTheDrive) {
   // The command applied over a cycle is that cycle's or none: a late frame never moves the plant.
   SimCore core(two_joints(true));
   start_both(core);
-  // Bring joint 1's drive to Operation enabled with its own commands.
+  // Bring joint 1's drive to Operation enabled with its own commands, and past the 30 ms
+  // release delay of its brake (textbook-2link.yaml), over which the drive keeps 0 V.
   namespace c4 = dp::cia402;
   uint16_t cw = 0;
-  for (int k = 0; k < 8; ++k) {
+  for (int k = 0; k < 8 + 30; ++k) {
     core.begin_cycle();
     cw = c4::controlword_toward_operation_enabled(core.drive(0).state(), cw);
     dp::Frame f;

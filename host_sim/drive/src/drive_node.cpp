@@ -24,6 +24,13 @@ constexpr double kQuickStopDone_rad_s = 1.0;
 
 }  // namespace
 
+std::uint32_t brake_release_cycles(double release_delay_s, double period_s) {
+  if (!(release_delay_s > 0.0) || !(period_s > 0.0)) return 0;
+  // 1e-9 absorbs the rounding of a delay that is a whole number of periods (0.03 / 0.001).
+  const double n = std::ceil(release_delay_s / period_s - 1e-9);
+  return n >= 4294967295.0 ? UINT32_MAX : static_cast<std::uint32_t>(n);
+}
+
 std::uint32_t DriveRejects::total() const {
   std::uint32_t t = 0;
   for (std::uint32_t v : {e2e_repeated, e2e_late, e2e_wrong_sequence, e2e_wrong_crc,
@@ -39,6 +46,7 @@ DriveNode::DriveNode(const DriveNodeConfig& config)
       controller_id_(dp::controller_node_id(config.joint)) {
   if (config_.period_us == 0) config_.period_us = 1;
   od::reset_to_defaults(od_);
+  disable_power_stage();
 }
 
 std::int64_t DriveNode::od_value(std::uint16_t index, std::uint8_t sub) const {
@@ -105,6 +113,13 @@ void DriveNode::reset_application() {
   statusword_ = 0;
   limited_ = false;
   v_c_V_ = 0.0;
+  disable_power_stage();
+}
+
+void DriveNode::disable_power_stage() {
+  brake_engaged_ = true;
+  power_stage_ = config_.dynamic_braking ? PowerStage::kShorted : PowerStage::kOpen;
+  enabled_run_ = 0;
 }
 
 void DriveNode::boot() {
@@ -118,6 +133,7 @@ void DriveNode::boot() {
 
 void DriveNode::shut_down() {
   v_c_V_ = 0.0;
+  disable_power_stage();
   nmt_.state = nmt::NodeState::kStopped;
   dp::Frame f;
   if (nmt::encode_heartbeat(node_id_, nmt_.state, f)) push(f);
@@ -402,7 +418,17 @@ double DriveNode::end_cycle(std::uint32_t cycle) {
   double v = 0.0;
   limited_ = false;
   const bool usable = fresh_command_ || stale_run_ <= config_.hold_stale_cycles;
-  if (sm_.state == c4::State::kOperationEnabled && operational && usable) {
+  const bool enabled = sm_.state == c4::State::kOperationEnabled && operational;
+  if (enabled) {
+    brake_engaged_ = false;  // release on entering Operation enabled
+    power_stage_ = PowerStage::kOn;
+    if (enabled_run_ != UINT32_MAX) ++enabled_run_;
+  } else {
+    disable_power_stage();
+  }
+  // The first brake_release_cycles cycles of Operation enabled: 0 V while the brake opens.
+  const bool brake_open = enabled_run_ > config_.brake_release_cycles;
+  if (enabled && brake_open && usable) {
     v = setpoint_to_voltage_V(command_);
     const std::uint32_t lsb = voltage_lsb_uV();
     const double limit_V = dp::voltage_lsb_valid(lsb)

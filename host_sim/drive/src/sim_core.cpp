@@ -29,6 +29,15 @@ SimCore::SimCore(const SimCoreConfig& c)
     plant_.schedule_payload_change(c.payload_change->time_s, c.payload_change->payload);
   const JointVector q0 = c.initial_q_rad ? *c.initial_q_rad : JointVector::Zero(n);
   plant_.reset(q0, JointVector::Zero(n));
+  // Power-on: every driven joint's brake engaged, its power stage open (or shorted).
+  plant_.set_brakes(driven_mask);
+  std::uint32_t open_mask = 0;
+  for (int j : joints_) {
+    if (!c.model.joints[static_cast<std::size_t>(j - 1)].drive.dynamic_braking) {
+      open_mask |= 1u << static_cast<unsigned>(j - 1);
+    }
+  }
+  plant_.set_power_stage_open(open_mask);
   v_c_V_ = JointVector::Zero(n);
 
   for (const SimFault& f : c.faults) {
@@ -54,6 +63,9 @@ SimCore::SimCore(const SimCoreConfig& c)
     dc.motor = {d.encoder_cpr, d.R_a_ohm, d.k_t_Nm_A, d.k_v_V_s_rad, d.G_v};
     dc.hold_stale_cycles = c.hold_stale_cycles;
     dc.rpdo_timeout_cycles = c.rpdo_timeout_cycles;
+    dc.brake_release_cycles = brake_release_cycles(
+        c.model.joints[static_cast<std::size_t>(j - 1)].brake.release_delay_s, period_s_);
+    dc.dynamic_braking = d.dynamic_braking;
     drives_.emplace_back(dc);
   }
   controller_seen_.assign(drives_.size(), false);
@@ -203,10 +215,17 @@ const SimCore::CycleEnd& SimCore::end_cycle() {
   end_.cycle = cycle_;
   end_.frames.clear();
   v_c_V_.setZero();  // held joints: 0 V (their brakes hold them anyway)
+  std::uint32_t engaged = 0, open = 0;
   for (std::size_t k = 0; k < drives_.size(); ++k) {
     v_c_V_[joints_[k] - 1] = drives_[k].end_cycle(cycle32());
     take_outputs(drives_[k], end_.frames);
+    const std::uint32_t bit = 1u << static_cast<unsigned>(joints_[k] - 1);
+    if (drives_[k].brake_engaged()) engaged |= bit;
+    if (drives_[k].power_stage() == PowerStage::kOpen) open |= bit;
   }
+  // The drives' brake commands act after each brake's delay (the plant keeps the time).
+  plant_.command_brakes(engaged);
+  plant_.set_power_stage_open(open);
   plant_.set_command_voltages(v_c_V_);
   plant_.advance(period_s_);
   const TrueState& t = plant_.true_state();
@@ -227,6 +246,8 @@ const SimCore::CycleEnd& SimCore::end_cycle() {
     r.current_A = t.current_A[i];
     r.d_Nm = t.coupling_d_Nm[i];
     r.drive_state = static_cast<int>(drives_[k].state());
+    r.brake_engaged = static_cast<int>((t.brakes_engaged >> (joints_[k] - 1)) & 1u);
+    r.power_stage = static_cast<int>(drives_[k].power_stage());
   }
   ++cycle_;
   return end_;

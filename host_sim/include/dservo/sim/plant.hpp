@@ -64,6 +64,7 @@ struct TrueState {
   /// while slipping −H sign(q̇), released 0. Held joints (set_locked_joints) report 0.
   JointVector brake_torque_Nm;
   std::uint32_t brakes_engaged = 0;  ///< bit i: joint i + 1's brake holds (after its delay)
+  std::uint32_t power_stage_open = 0;  ///< bit i: joint i + 1's amplifier is open (i = 0)
   bool payload_changed = false;
 };
 
@@ -113,6 +114,12 @@ class Plant {
   std::uint32_t brakes_engaged() const { return brake_engaged_; }
   std::uint32_t brakes_commanded() const { return brake_commanded_; }
 
+  /// Open amplifiers (bit i = joint i + 1): no armature current at all (i = 0 at once, the
+  /// inductance being neglected) whatever v_c; the motor's friction still acts. 0: every
+  /// amplifier drives v_a = sat(G_v v_c) (v_c = 0 then shorts the armature: dynamic braking).
+  void set_power_stage_open(std::uint32_t open_mask);
+  std::uint32_t power_stage_open() const { return open_mask_; }
+
   /// q̈ at (q, q̇) with the held voltages (for tests and analysis); held joints give 0.
   void acceleration(const JointVector& q_rad, const JointVector& qd_rad_s,
                     JointVector& qdd_rad_s2) const;
@@ -145,6 +152,7 @@ class Plant {
   std::uint32_t brake_engaged_ = 0;    // in effect
   std::uint32_t brake_commanded_ = 0;  // last command
   std::array<double, kMaxJoints> brake_change_time_s_{};  // when a pending command acts
+  std::uint32_t open_mask_ = 0;        // open amplifiers
   std::uint32_t hold_mask_ = 0;        // locked | stuck: held joints of the reduced dynamics
   JointVector slip_sign_;              // ±1 slipping against an engaged brake, 0 otherwise
   JointVector brake_torque_Nm_;

@@ -40,6 +40,14 @@
 // After each call the frames to send are in outputs() (in order); the caller sends them and
 // calls clear_outputs(). Nothing here does I/O, allocates, or throws.
 //
+// Brake and power stage (README "Brakes and the power stage"): the drive commands its joint's
+// holding brake engaged whenever it is not in Operation enabled with NMT Operational (fault,
+// disabled, quick stop, lost commands, lost heartbeat, NMT not Operational, shut down), and
+// released on entering Operation enabled; it then keeps the motor at 0 V for
+// `brake_release_cycles` cycles (the brake's release delay in whole periods) before it applies
+// the setpoint, so the motor never drives against a closed brake. Out of Operation enabled
+// the power stage is open (no current), or, with `dynamic_braking`, shorts the armature (0 V).
+//
 // Stale commands: a cycle in which no deliverable RPDO1 arrived keeps the last accepted
 // setpoint for at most `hold_stale_cycles` cycles (a real drive's RPDO buffer), then applies
 // 0 V; after `rpdo_timeout_cycles` consecutive stale cycles in Operation enabled the drive
@@ -75,6 +83,21 @@ struct DriveNodeConfig {
   DriveMotorData motor{};
   std::uint32_t hold_stale_cycles = 1;     ///< stale cycles the last setpoint is held, then 0 V
   std::uint32_t rpdo_timeout_cycles = 20;  ///< stale cycles in Operation enabled -> fault 0x8250
+  /// Cycles of 0 V after entering Operation enabled while the brake opens: the release delay
+  /// rounded up to whole periods (brake_release_cycles()).
+  std::uint32_t brake_release_cycles = 0;
+  /// Disabled: short the armature (0 V, the back-EMF brakes) instead of opening it.
+  bool dynamic_braking = false;
+};
+
+/// The release delay in whole periods, rounded up (a delay of 30 ms at 1 ms: 30 cycles).
+std::uint32_t brake_release_cycles(double release_delay_s, double period_s);
+
+/// What the drive's amplifier does over the next period.
+enum class PowerStage {
+  kOpen = 0,     ///< disabled: no armature current
+  kOn = 1,       ///< Operation enabled: drives v_c
+  kShorted = 2,  ///< disabled with dynamic braking: 0 V across the armature
 };
 
 /// What the plant's sensors give the drive at the SYNC instant t_k.
@@ -157,6 +180,9 @@ class DriveNode {
   std::uint16_t statusword() const { return statusword_; }
   std::uint16_t error_code() const { return error_code_; }
   double command_voltage_V() const { return v_c_V_; }
+  /// The brake command after the last end_cycle / shut_down (true: engaged); engaged at boot.
+  bool brake_engaged() const { return brake_engaged_; }
+  PowerStage power_stage() const { return power_stage_; }
   bool voltage_limited() const { return limited_; }
   const DriveCounters& counters() const { return counters_; }
   const protocol::E2ECounters& rpdo_e2e() const { return rpdo_rx_.counters; }
@@ -169,6 +195,7 @@ class DriveNode {
   void push(const protocol::Frame& f);
   void send_emcy(std::uint16_t code, std::uint8_t byte3);
   void raise_fault(std::uint16_t code, std::uint8_t byte3);
+  void disable_power_stage();  // brake engaged, power stage open (or shorted)
   void reset_communication();
   void reset_application();
   void handle_nmt(const protocol::Frame& f);
@@ -208,6 +235,9 @@ class DriveNode {
   bool limited_ = false;
   double v_c_V_ = 0.0;
   double last_motor_velocity_rad_s_ = 0.0;
+  bool brake_engaged_ = true;
+  PowerStage power_stage_ = PowerStage::kOpen;
+  std::uint32_t enabled_run_ = 0;  // consecutive cycles in Operation enabled
 
   bool status_sent_ = false;
   protocol::DriveStatus last_status_{};

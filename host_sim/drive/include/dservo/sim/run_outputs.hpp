@@ -27,6 +27,8 @@ struct TelemetryRow {
   double q_rad = 0.0, qd_rad_s = 0.0, q_motor_rad = 0.0;
   double v_c_V = 0.0, v_a_V = 0.0, current_A = 0.0, d_Nm = 0.0;
   int drive_state = 0;
+  int brake_engaged = 1;  ///< the plant's brake of the joint at the end of the cycle (0/1)
+  int power_stage = 0;    ///< the drive's amplifier over the cycle: PowerStage (0 open, 1 on, 2 shorted)
 };
 /// Writes the row with its newline into buf; returns the length (0 if it did not fit).
 std::size_t format_telemetry_row(const TelemetryRow& row, char* buf, std::size_t size);

@@ -1,0 +1,161 @@
+// The drive's brake and power stage in SimCore (drive_node.hpp, "Brake and power stage"),
+// against the plant's true state in the telemetry rows: the brake opens only after its
+// release delay with the motor at 0 V meanwhile, a drive fault opens the power stage at once
+// (i = 0) and engages the brake after its engage delay, the joint then comes to rest; with
+// dynamic braking the disabled armature is shorted, i = −k_v ω_m / R_a.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "dservo/protocol/protocol.hpp"
+#include "dservo/sim/model.hpp"
+#include "dservo/sim/sim_core.hpp"
+#include "dservo/sim/sim_fault.hpp"
+
+namespace {
+
+namespace dp = dservo::protocol;
+namespace c4 = dservo::protocol::cia402;
+using dservo::sim::SimCore;
+using dservo::sim::SimCoreConfig;
+using dservo::sim::TelemetryRow;
+
+// Joint 1 of the two-link arm driven, joint 2 held; shipped brake: engage 20 ms, release 30 ms.
+SimCoreConfig joint1(bool dynamic_braking, const std::string& fault) {
+  SimCoreConfig c;
+  c.model =
+      dservo::sim::load_model_file(std::string(DSERVO_SIM_MODELS_DIR) + "/textbook-2link.yaml");
+  c.model.joints[0].drive.dynamic_braking = dynamic_braking;
+  c.joints = {1};
+  c.period_s = 0.001;
+  if (!fault.empty()) {
+    dservo::sim::SimFault f;
+    std::string why;
+    EXPECT_TRUE(dservo::sim::parse_sim_fault(fault, f, why)) << why;
+    c.faults.push_back(f);
+  }
+  return c;
+}
+
+// A controller for drive 1: enables it from its feedback and applies `volts`; from cycle
+// `disable_at` on it commands Disable voltage (so a faulted drive stays off).
+std::vector<TelemetryRow> run(SimCore& core, int cycles, float volts, int disable_at) {
+  std::vector<TelemetryRow> rows;
+  core.boot();
+  dp::Frame hb;
+  dp::nmt::encode_heartbeat(dp::controller_node_id(1), dp::nmt::NodeState::kPreOperational, hb);
+  core.on_frame(hb);
+  dp::Frame start;
+  dp::nmt::encode_nmt({dp::nmt::Command::kStart, 0}, start);
+  core.on_frame(start);
+  std::uint16_t cw = 0;
+  dp::E2ECheckerState fb_rx;
+  for (int k = 0; k < cycles; ++k) {
+    const SimCore::Frames& f = core.begin_cycle();
+    for (const dp::Frame& x : f) {
+      dp::Feedback fb;
+      if (dp::receive_feedback_bound(1, dp::feedback_checker_config(1), fb_rx, x,
+                                     core.sync_counter(), fb)
+              .status == dp::CodecStatus::kOk) {
+        cw = k >= disable_at ? c4::cw::kCmdDisableVoltage
+                             : c4::controlword_toward_operation_enabled(fb.state, cw);
+      }
+    }
+    dp::Frame cmd;
+    dp::encode_command_bound(1, {cw, dp::SetpointKind::kVoltage, dp::voltage_to_raw(volts).raw},
+                             core.sync_counter(), cmd);
+    core.on_frame(cmd);
+    rows.push_back(core.end_cycle().rows[0]);
+  }
+  return rows;
+}
+
+constexpr int kOperationEnabled = static_cast<int>(c4::State::kOperationEnabled);
+constexpr int kOpen = static_cast<int>(dservo::sim::PowerStage::kOpen);
+constexpr int kOn = static_cast<int>(dservo::sim::PowerStage::kOn);
+constexpr int kShorted = static_cast<int>(dservo::sim::PowerStage::kShorted);
+
+int first_enabled(const std::vector<TelemetryRow>& rows) {
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    if (rows[k].drive_state == kOperationEnabled) return static_cast<int>(k);
+  }
+  return -1;
+}
+
+TEST(DriveBrake, ReleasedOnEnableAfterItsDelayWithTheMotorAtZeroVolts) {
+  SimCore core(joint1(false, ""));
+  const std::vector<TelemetryRow> r = run(core, 100, 20.0f, 1 << 30);
+  const int e = first_enabled(r);
+  ASSERT_GE(e, 1);
+  const double q0 = r[0].q_rad;
+  for (int k = 0; k < e; ++k) {
+    const auto& row = r[static_cast<std::size_t>(k)];
+    EXPECT_EQ(row.brake_engaged, 1) << "cycle " << k;
+    EXPECT_EQ(row.power_stage, kOpen) << "cycle " << k;
+    EXPECT_EQ(row.current_A, 0.0) << "cycle " << k;
+  }
+  // Released at the SYNC of cycle e; the 30 ms delay ends with cycle e + 29 (its row is the
+  // state at t = (e + 30) ms). The drive gives 0 V until then: the joint does not move (the
+  // brake holds it against gravity, 990 N·m at q = 0 < 2500 N·m).
+  for (int k = e; k < e + 30; ++k) {
+    const auto& row = r[static_cast<std::size_t>(k)];
+    EXPECT_EQ(row.power_stage, kOn) << "cycle " << k;
+    EXPECT_EQ(row.v_c_V, 0.0) << "cycle " << k;
+    EXPECT_EQ(row.q_rad, q0) << "cycle " << k;
+    EXPECT_EQ(row.brake_engaged, k < e + 29 ? 1 : 0) << "cycle " << k;
+  }
+  EXPECT_GT(r[static_cast<std::size_t>(e + 30)].v_c_V, 1.0) << "the setpoint from cycle e + 30";
+  EXPECT_NE(r[99].q_rad, q0);
+}
+
+TEST(DriveBrake, DriveFaultOpensThePowerStageAtOnceAndTheBrakeStopsTheJoint) {
+  const int c = 80;  // well after the brake opened (enabled at about cycle 3, + 30)
+  SimCore core(joint1(false, "drive_fault:joint=1,cycle=80,code=0x5530"));
+  const std::vector<TelemetryRow> r = run(core, 400, 20.0f, c);
+  ASSERT_EQ(r[static_cast<std::size_t>(c - 1)].brake_engaged, 0);
+  ASSERT_GT(std::fabs(r[static_cast<std::size_t>(c - 1)].qd_rad_s), 0.05) << "moving";
+  ASSERT_NE(r[static_cast<std::size_t>(c - 1)].current_A, 0.0);
+  for (int k = c; k < 400; ++k) {
+    const auto& row = r[static_cast<std::size_t>(k)];
+    EXPECT_EQ(row.power_stage, kOpen) << "cycle " << k;
+    EXPECT_EQ(row.current_A, 0.0) << "open: no current from the cycle the drive disables";
+    // Engaged at the SYNC of cycle c, holding 20 ms later: from the end of cycle c + 19.
+    EXPECT_EQ(row.brake_engaged, k >= c + 19 ? 1 : 0) << "cycle " << k;
+  }
+  for (int k = c; k < c + 19; ++k) {
+    EXPECT_NE(r[static_cast<std::size_t>(k)].qd_rad_s, 0.0) << "coasting before the brake holds";
+  }
+  // At rest some cycles after the brake holds (kinetic torque 2500 N·m against at most 1226),
+  // then held exactly.
+  int rest = -1;
+  for (int k = c + 19; k < 400 && rest < 0; ++k) {
+    if (r[static_cast<std::size_t>(k)].qd_rad_s == 0.0) rest = k;
+  }
+  ASSERT_GT(rest, c + 19);
+  EXPECT_LT(rest, c + 120);
+  for (int k = rest; k < 400; ++k) {
+    EXPECT_EQ(r[static_cast<std::size_t>(k)].qd_rad_s, 0.0) << "cycle " << k;
+    EXPECT_EQ(r[static_cast<std::size_t>(k)].q_rad, r[static_cast<std::size_t>(rest)].q_rad);
+  }
+}
+
+TEST(DriveBrake, DynamicBrakingShortsTheArmatureWhenTheDriveDisables) {
+  const int c = 80;
+  const SimCoreConfig cfg = joint1(true, "drive_fault:joint=1,cycle=80,code=0x5530");
+  SimCore core(cfg);
+  const std::vector<TelemetryRow> r = run(core, 120, 20.0f, c);
+  const auto& d = cfg.model.joints[0].drive;
+  for (int k = c; k < c + 19; ++k) {
+    const auto& row = r[static_cast<std::size_t>(k)];
+    EXPECT_EQ(row.power_stage, kShorted) << "cycle " << k;
+    // 0 V across the armature: i = −k_v ω_m / R_a with ω_m = k_r q̇ at the row's instant.
+    const double i = -d.k_v_V_s_rad * d.gear_ratio * row.qd_rad_s / d.R_a_ohm;
+    ASSERT_LT(std::fabs(i), d.I_max_A);
+    ASSERT_GT(std::fabs(i), 1e-3);
+    EXPECT_NEAR(row.current_A, i, 1e-12 * std::fabs(i)) << "cycle " << k;
+  }
+}
+
+}  // namespace
