@@ -21,12 +21,15 @@ TEST(RunOutputs, TelemetryRowHasTheHeaderColumnsInShortestRoundTripForm) {
   r.current_A = 1e-20;
   r.d_Nm = -0.0;
   r.drive_state = 4;
+  r.brake_engaged = 0;
+  r.power_stage = 1;
   char buf[512];
   const std::size_t n = format_telemetry_row(r, buf, sizeof buf);
-  EXPECT_EQ(std::string(buf, n), "41,0.042,2,0.1,-0.3333333333333333,10,12.5,12.5,1e-20,-0,4\n");
+  EXPECT_EQ(std::string(buf, n),
+            "41,0.042,2,0.1,-0.3333333333333333,10,12.5,12.5,1e-20,-0,4,0,1\n");
   EXPECT_EQ(std::string(kTelemetryHeader),
             "cycle,t_s,joint,q_rad,qd_rad_s,q_motor_rad,v_c_V,v_a_V,current_A,d_Nm,"
-            "drive_state\n");
+            "drive_state,brake_engaged,power_stage\n");
   EXPECT_EQ(format_telemetry_row(r, buf, 10), 0u) << "a row that does not fit is not cut";
 }
 

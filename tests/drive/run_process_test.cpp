@@ -110,7 +110,7 @@ double final_q(const std::string& csv) {
   const auto rows = lines_of(csv);
   EXPECT_GT(rows.size(), 1u);
   const auto cols = split(rows.back(), ',');
-  EXPECT_EQ(cols.size(), 11u);
+  EXPECT_EQ(cols.size(), 13u);
   return cols.size() > 3 ? std::stod(cols[3]) : 0.0;
 }
 
@@ -138,7 +138,7 @@ TEST_F(SimRun, LockstepJointReachesItsTargetUnderStandInControlAndHeldJointStays
   ASSERT_EQ(rows.size(), 3001u) << "header + one row per cycle for the one driven joint";
   EXPECT_EQ(rows[0],
             "cycle,t_s,joint,q_rad,qd_rad_s,q_motor_rad,v_c_V,v_a_V,current_A,d_Nm,"
-            "drive_state");
+            "drive_state,brake_engaged,power_stage");
   EXPECT_NEAR(final_q(csv), -1.0, 5e-3);
   // The stand-in saw the same angle through TPDO1 (encoder counts, 4096 per motor rev).
   const std::string ctl = slurp(path("a", ".ctl"));

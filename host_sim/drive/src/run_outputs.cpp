@@ -8,9 +8,10 @@ namespace dservo::sim {
 
 std::size_t format_telemetry_row(const TelemetryRow& r, char* buf, std::size_t size) {
   // "{}" is fmt's shortest round-trip representation: exact, and the same bytes every run.
-  const auto res = fmt::format_to_n(buf, size, "{},{},{},{},{},{},{},{},{},{},{}\n", r.cycle, r.t_s,
-                                    r.joint, r.q_rad, r.qd_rad_s, r.q_motor_rad, r.v_c_V, r.v_a_V,
-                                    r.current_A, r.d_Nm, r.drive_state);
+  const auto res = fmt::format_to_n(buf, size, "{},{},{},{},{},{},{},{},{},{},{},{},{}\n", r.cycle,
+                                    r.t_s, r.joint, r.q_rad, r.qd_rad_s, r.q_motor_rad, r.v_c_V,
+                                    r.v_a_V, r.current_A, r.d_Nm, r.drive_state, r.brake_engaged,
+                                    r.power_stage);
   return res.size <= size ? res.size : 0;
 }
 

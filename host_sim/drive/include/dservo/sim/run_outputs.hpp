@@ -14,11 +14,14 @@ namespace dservo::sim {
 
 /// CSV header line (with the newline) of the telemetry file.
 inline constexpr const char* kTelemetryHeader =
-    "cycle,t_s,joint,q_rad,qd_rad_s,q_motor_rad,v_c_V,v_a_V,current_A,d_Nm,drive_state\n";
+    "cycle,t_s,joint,q_rad,qd_rad_s,q_motor_rad,v_c_V,v_a_V,current_A,d_Nm,drive_state,"
+    "brake_engaged,power_stage\n";
 
 /// One telemetry row: the state at the end of cycle `cycle` (t_s = (cycle + 1) period), v_c
 /// the voltage held over the cycle, drive_state the CiA 402 state code 0..7 (TPDO1 coding)
-/// after the cycle's step. Doubles in shortest round-trip form, so identical runs give
+/// after the cycle's step, brake_engaged the plant's brake at the end of the cycle (1 holds),
+/// power_stage the drive's amplifier over the cycle (0 open, 1 on, 2 shorted). New columns
+/// go at the end, so readers of the first ones are unaffected. Doubles in shortest round-trip form, so identical runs give
 /// identical bytes.
 struct TelemetryRow {
   std::uint32_t cycle = 0;
