@@ -41,7 +41,8 @@ SimCoreConfig joint1(bool dynamic_braking, const std::string& fault) {
 
 // A controller for drive 1: enables it from its feedback and applies `volts`; from cycle
 // `disable_at` on it commands Disable voltage (so a faulted drive stays off).
-std::vector<TelemetryRow> run(SimCore& core, int cycles, float volts, int disable_at) {
+std::vector<TelemetryRow> run(SimCore& core, int cycles, float volts, int disable_at,
+                              int silent_at = 1 << 30) {
   std::vector<TelemetryRow> rows;
   core.boot();
   dp::Frame hb;
@@ -66,7 +67,7 @@ std::vector<TelemetryRow> run(SimCore& core, int cycles, float volts, int disabl
     dp::Frame cmd;
     dp::encode_command_bound(1, {cw, dp::SetpointKind::kVoltage, dp::voltage_to_raw(volts).raw},
                              core.sync_counter(), cmd);
-    core.on_frame(cmd);
+    if (k < silent_at) core.on_frame(cmd);  // a silent controller: the cycle is stale
     rows.push_back(core.end_cycle().rows[0]);
   }
   return rows;
@@ -139,6 +140,22 @@ TEST(DriveBrake, DriveFaultOpensThePowerStageAtOnceAndTheBrakeStopsTheJoint) {
     EXPECT_EQ(r[static_cast<std::size_t>(k)].qd_rad_s, 0.0) << "cycle " << k;
     EXPECT_EQ(r[static_cast<std::size_t>(k)].q_rad, r[static_cast<std::size_t>(rest)].q_rad);
   }
+}
+
+TEST(DriveBrake, LostCommandsFaultTheDriveWhichBrakes) {
+  // The controller falls silent at cycle 80: the drive holds the setpoint 1 cycle, gives 0 V
+  // (power stage on) and faults with the RPDO timeout after 20 stale cycles (cycle 99):
+  // open from that cycle, brake holding 20 ms later.
+  SimCore core(joint1(false, ""));
+  const std::vector<TelemetryRow> r = run(core, 300, 20.0f, 1 << 30, 80);
+  ASSERT_EQ(r[79].brake_engaged, 0);
+  for (int k = 80; k < 300; ++k) {
+    const auto& row = r[static_cast<std::size_t>(k)];
+    EXPECT_EQ(row.power_stage, k < 99 ? kOn : kOpen) << "cycle " << k;
+    EXPECT_EQ(row.brake_engaged, k < 99 + 19 ? 0 : 1) << "cycle " << k;
+  }
+  EXPECT_EQ(core.drive(0).error_code(), dp::emcy::code::kRpdoTimeout);
+  EXPECT_EQ(r[299].qd_rad_s, 0.0) << "at rest, held by the brake";
 }
 
 TEST(DriveBrake, DynamicBrakingShortsTheArmatureWhenTheDriveDisables) {
