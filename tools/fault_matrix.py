@@ -78,7 +78,9 @@ def f(name):
 # The rows. `needs` names what a row waits for: such a row is run and shown, but it is not
 # one of the fault tier's tests until that lands (tests/faults/CMakeLists.txt lists the
 # tier's rows).
-BRAKES = "brakes in the plant (what holds a joint once its drive is off)"
+# The default brakes hold twice the rated payload's gravity torque (host_sim/README.md); 20 kg
+# on the PUMA (8x its rating) slips them: 1.77 rad once the drive is off (measured 2026-12-15).
+OVERLOAD = "brakes sized for a 20 kg overload (the defaults hold 2x the rated payload)"
 # 10 % of the feedback corrupted costs 27 mrad of tracking (13x the bound) with no fault: no
 # single gap lasts the 5 cycles of feedback_missing_cycles, and nothing judges the rate.
 FEEDBACK_QUALITY = "a supervision of the feedback's quality over a window (bad cycles per N)"
@@ -99,7 +101,7 @@ ROWS = [
         cycle="plant-speed", limit=1.0, detect_max=2),
     Row("velocity-limit-stop", "the same; the joint's stop once it faulted", "scenario", 2, 3,
         scenario=f("velocity-limit.yaml"), fault_kinds=("velocity_limit",), ended_disabled=True,
-        cycle="plant-speed", limit=1.0, detect_max=2, drift_max_rad=3e-3, needs=BRAKES),
+        cycle="plant-speed", limit=1.0, detect_max=2, drift_max_rad=3e-3),
     Row("firmware-stopped-1s", "SIGSTOP of joint 2's dservo-fw for 1 s mid-move", "stop", 2, 3, target="fw2",
         at_cycle=800, pause_s=1.0),
     Row("firmware-stopped-50ms", "SIGSTOP of joint 2's dservo-fw for 50 ms mid-move", "stop", 2, 0, target="fw2",
@@ -111,8 +113,8 @@ ROWS = [
         scenario=f("position-limit.yaml"), fault_kinds=("position_limit", "saturation"), ended_disabled=True,
         cycle="plant-position", limit=-0.4, detect_max=2, early_ok=True),
     Row("position-limit-stop", "the same; the joint's stop once it faulted", "scenario", 3, 3,
-        scenario=f("position-limit.yaml"), fault_kinds=("position_limit",), ended_disabled=True,
-        cycle="plant-position", limit=-0.4, detect_max=2, drift_max_rad=3e-3, needs=BRAKES),
+        scenario=f("position-limit.yaml"), fault_kinds=("position_limit", "saturation"), ended_disabled=True,
+        cycle="plant-position", limit=-0.4, detect_max=2, early_ok=True, drift_max_rad=3e-3, needs=OVERLOAD),
     Row("frozen-encoder", "joint 2's encoder frozen for 200 cycles from cycle 800", "scenario", 2, 3,
         scenario=f("frozen-encoder.yaml"), fault_kinds=("feedback_frozen", "implausible_feedback"), cycle=800,
         detect_max=50, ended_disabled=True, drift_max_rad=3e-3,
@@ -141,15 +143,16 @@ ROWS = [
 
 
 def split_held(rows):
-    """A row that bounds the drift once held becomes two: its detection and reaction (a tier
-    test now) and NAME-held, the drift bound, which waits for the brakes."""
+    """A row that bounds the drift once held becomes two: its detection and reaction, and
+    NAME-held, the drift bound (what the brake holds)."""
     out = []
     for r in rows:
         if r.drift_max_rad is None or r.needs or r.name.endswith("-stop"):
             out.append(r)
             continue
         held = copy.copy(r)
-        held.name, held.what, held.needs = r.name + "-held", r.what + "; the drift once held", BRAKES
+        held.name, held.what = r.name + "-held", r.what + "; the drift once held"
+        held.needs = OVERLOAD if r.name == "payload-20kg" else None
         r.drift_max_rad = None
         out += [r, held]
     return out
