@@ -58,3 +58,4 @@ if(TARGET dservo_sim_drive AND TARGET dservo_joint)
   dservo_add_fuzzer(fuzz_joint_drive SOURCES joint_drive_fuzz.cpp LIBS dservo_joint dservo_sim_drive
                     ARGS -max_len=4096)
 endif()
+dservo_add_fuzzer(fuzz_system_frames SOURCES system_frames_fuzz.cpp LIBS dservo_protocol ARGS -max_len=512)

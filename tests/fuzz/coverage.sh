@@ -31,6 +31,7 @@ declare -A files=(
   [fuzz_model]="host_sim/src/model.cpp"
   [fuzz_joint_drive]="firmware/joint/src/joint.cpp firmware/joint/src/supervisor.cpp firmware/joint/src/bringup.cpp firmware/joint/src/control_step.cpp firmware/joint/src/states.cpp host_sim/drive/src/drive_node.cpp"
   [fuzz_stream]="firmware/protocol/src/stream.cpp"
+  [fuzz_system_frames]="firmware/protocol/src/system.cpp"
 )
 for h in "${harnesses[@]}"; do
   bin=$build/tests/fuzz/$h

@@ -95,6 +95,18 @@ def main():
                 d = os.path.join(CORPUS, harness)
                 os.makedirs(d, exist_ok=True)
                 shutil.copyfile(os.path.join(REPO, src, name), os.path.join(d, "seed-" + name))
+    # The system bus's frames: node 0x42 (byte 0x41), status max_delta 2, after NMT Start; one
+    # frame of each kind with the right id, length and CRC flags (0x38) and a plausible body.
+    sysf = bytes([0x41, 2, 1])
+    bodies = {0x200: [0x10, 0x0F, 0x00, 0x08, 0x00], 0x300: [0x10, 0x40, 0x42, 0x0F, 0x00, 0xE8, 0x03],
+              0x400: [0x50, 0x40, 0x42, 0x0F, 0x00, 0x07, 0x00], 0x500: [0x00, 0xE8, 0x03, 0x00, 0x00, 0x05, 0x00],
+              0x180: [0x00, 0x37, 0x02, 0x08, 0x10, 0x00, 0x00], 0x280: [0x10, 0x40, 0x42, 0x0F, 0x00, 0x00, 0x00]}
+    for k, (base, body) in enumerate(bodies.items()):
+        for counter in range(3):
+            b = list(body)
+            b[0] = (b[0] & 0xF0) | counter
+            sysf += bytes([0x38 | k]) + frame(base + 0x42, [0] + b, 1 + len(b))
+    write("fuzz_system_frames", "seed-each-kind", sysf)
     # Joint and drive in a closed loop: a clean run in each scalar set (the script ends at once),
     # and runs with a few bus faults after start-up (pass = 0x00; drop 0x01, corrupt 0x02,
     # duplicate 0x03, replay 0x04, inject 0x05, NMT 0x06, fault reset 0x07 in the low nibble).
