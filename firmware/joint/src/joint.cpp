@@ -456,7 +456,10 @@ void Joint<S>::emit_cycle(uint32_t cycle, StepOutputs& out) {
       if (nmt::encode_heartbeat(cfg_.controller_node_id, nmt_.state, f)) emit(out, f);
     }
   }
-  if (nmt::pdo_allowed(nmt_.state) && phase_ != Phase::kIdle) {
+  // One command per SYNC: a step that took no new SYNC (the shutdown step; a real-time tick
+  // ahead of the SYNC producer's timer) sends none, since a second RPDO1 bound to the SYNC
+  // already answered is a duplicate the drive never acts on.
+  if (nmt::pdo_allowed(nmt_.state) && phase_ != Phase::kIdle && sync_counter_ != answered_sync_) {
     const proto::Command c{cmd_.controlword, proto::SetpointKind::kVoltage, cmd_.setpoint_raw};
     Frame f;
     // Bound to this cycle's SYNC: the answer to the feedback of cycle k (rule 2).
@@ -464,6 +467,7 @@ void Joint<S>::emit_cycle(uint32_t cycle, StepOutputs& out) {
         proto::CodecStatus::kOk) {
       emit(out, f);
       counters_.commands_sent = sat_add(counters_.commands_sent, 1);
+      answered_sync_ = sync_counter_;
     }
   }
 }

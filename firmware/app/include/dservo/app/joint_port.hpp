@@ -57,8 +57,10 @@ class JointPort {
     in.bus_lost = bus_lost;
     run_step(cycle, in);
   }
-  // The orderly stop: one more step, in the cycle after the last, that disables the drive
-  // (controlword 0, zero command) and sends that out.
+  // The orderly stop: one more step, in the cycle after the last, that disables the joint
+  // (controlword 0, zero command) and sends its frames out. No new SYNC came, so the joint sends
+  // no second RPDO1 bound to the SYNC it answered (joint.hpp): the drive disables itself and
+  // engages its brake on the lost commands (RPDO timeout) and the controller's heartbeat.
   void shut_down() {
     joint::StepInputs in;
     in.cycle = last_cycle_ + 1;

@@ -1,7 +1,10 @@
 // dservo-fw's real-time loop: the node's own periodic timer on absolute deadlines
 // (hal::PeriodicTimer; missed deadlines are skipped and counted); each tick takes every frame
 // that arrived since the last one (the newest feedback wins inside the joint) and steps once.
-// The cycle number advances by 1 + the missed deadlines.
+// The cycle number advances by 1 + the missed deadlines. Once the SYNCs run, a tick that took
+// no new SYNC does not step: the timer is not locked to the SYNC producer's, and a second step
+// after the same SYNC would send a second RPDO1 bound to it (a duplicate the drive refuses;
+// one command per cycle). Its missed deadlines go to the next step.
 //
 // Once the first SYNC has come (the drives apply their commands at the SYNC), no SYNC for the
 // joint's supervision.sync_lost_periods cycles of the timer ends the loop with a step in which
@@ -34,6 +37,7 @@ class RealtimeRunner {
     bool first = true;
     bool sync_seen = false;
     uint32_t last_sync_cycle = 0;
+    uint32_t missed = 0;  // deadlines missed since the last step
     RunEnd end = RunEnd::kStopped;
     for (;;) {
       if (ctl.stopped()) break;
@@ -44,6 +48,8 @@ class RealtimeRunner {
       const hal::TimerTick t = timer.wait();
       cycle = first ? 0 : cycle + 1 + static_cast<uint32_t>(t.missed);
       first = false;
+      missed += static_cast<uint32_t>(t.missed);
+      bool new_sync = false;
       hal::CanFrame h;
       hal::Status st = hal::Status::ok;
       while (!port_.batch_full() &&
@@ -53,6 +59,7 @@ class RealtimeRunner {
         protocol::sync::Sync sy;
         if (protocol::sync::decode_sync(f, sy)) {
           sync_seen = true;
+          new_sync = true;
           last_sync_cycle = cycle;
           sync_counter = protocol::sync::binding_counter(sy);
         }
@@ -68,8 +75,10 @@ class RealtimeRunner {
         end = RunEnd::kSyncLost;
         break;
       }
+      if (sync_seen && !new_sync) continue;  // this SYNC is answered already
       // The cyclic frames are bound to the newest SYNC that came (protocol/e2e.hpp).
-      port_.step(cycle, sync_counter, static_cast<uint32_t>(t.missed), ctl.take_fault_reset());
+      port_.step(cycle, sync_counter, missed, ctl.take_fault_reset());
+      missed = 0;
     }
     wake_ = timer.latency();
     return end;

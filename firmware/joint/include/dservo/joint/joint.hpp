@@ -206,6 +206,7 @@ class Joint {
   SafeStop stop_{};
   DriveCommand cmd_{};
   uint8_t sync_counter_ = 0;  // StepInputs::sync_counter of the cycle being stepped
+  uint8_t answered_sync_ = 0;  // the SYNC counter the last RPDO1 was bound to (0: none yet)
   Counters counters_{};  // those of the joint itself (the pieces keep their own)
   uint32_t cycle_ = 0;   // the cycle being stepped
   bool hold_on_enable_ = false;  // the next loop closure holds (every start-up but the first)
