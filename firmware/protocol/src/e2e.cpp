@@ -21,6 +21,23 @@ void saturating_increment(uint32_t& c, uint32_t by = 1u) {
   c = (c > UINT32_MAX - by) ? UINT32_MAX : c + by;
 }
 
+// The gate both checks open with: the configured length, then the CRC over the Data ID. A
+// frame that fails is counted under its reason, which goes to `status`.
+bool frame_intact(const E2ECheckerConfig& config, E2ECheckerState& state, const Frame& frame,
+                  E2EStatus& status) {
+  if (frame.len != config.frame_len || frame.len < 2 || frame.len > kClassicMaxLen) {
+    status = E2EStatus::kWrongLength;
+    saturating_increment(state.counters.wrong_length);
+    return false;
+  }
+  if (frame.data[0] != e2e_crc(config.data_id, frame)) {
+    status = E2EStatus::kWrongCrc;
+    saturating_increment(state.counters.wrong_crc);
+    return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 uint8_t crc8_update(uint8_t crc_register, const uint8_t* data, std::size_t len) {
@@ -52,14 +69,8 @@ bool e2e_protect(E2ESender& sender, Frame& frame) {
 
 E2EStatus e2e_check(const E2ECheckerConfig& config, E2ECheckerState& state, const Frame& frame) {
   state.consecutive_no_data = 0;
-  E2EStatus status;
-  if (frame.len != config.frame_len || frame.len < 2 || frame.len > kClassicMaxLen) {
-    status = E2EStatus::kWrongLength;
-    saturating_increment(state.counters.wrong_length);
-  } else if (frame.data[0] != e2e_crc(config.data_id, frame)) {
-    status = E2EStatus::kWrongCrc;
-    saturating_increment(state.counters.wrong_crc);
-  } else {
+  E2EStatus status = E2EStatus::kNoNewData;  // every path below sets it
+  if (frame_intact(config, state, frame, status)) {
     const uint8_t counter = static_cast<uint8_t>(frame.data[1] & kAliveCounterMask);
     const uint8_t max_delta = config.max_delta < 1u
                                   ? 1u
@@ -117,14 +128,8 @@ E2EStatus e2e_check_bound(const E2ECheckerConfig& config, E2ECheckerState& state
                           const Frame& frame, uint8_t sync_counter) {
   if (sync_counter != state.open_sync_counter) e2e_open_cycle(state, sync_counter);
   state.consecutive_no_data = 0;
-  E2EStatus status;
-  if (frame.len != config.frame_len || frame.len < 2 || frame.len > kClassicMaxLen) {
-    status = E2EStatus::kWrongLength;
-    saturating_increment(state.counters.wrong_length);
-  } else if (frame.data[0] != e2e_crc(config.data_id, frame)) {
-    status = E2EStatus::kWrongCrc;
-    saturating_increment(state.counters.wrong_crc);
-  } else {
+  E2EStatus status = E2EStatus::kNoNewData;  // every path below sets it
+  if (frame_intact(config, state, frame, status)) {
     const uint8_t counter = static_cast<uint8_t>(frame.data[1] & kAliveCounterMask);
     const uint8_t expected = bound_counter(sync_counter);
     // Cycles the frame's counter is behind a_k, 0..14 (a counter of 15 is never sent).
