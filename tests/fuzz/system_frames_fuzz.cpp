@@ -15,17 +15,8 @@ namespace sys = dservo::protocol::system;
 
 namespace {
 
-uint64_t total(const dp::E2ECounters& c) {
-  return uint64_t{c.ok} + c.ok_some_lost + c.initial + c.repeated + c.wrong_sequence + c.wrong_crc +
-         c.wrong_length + c.no_new_data;
-}
-
-void monotonic(const dp::E2ECounters& a, const dp::E2ECounters& b) {
-  FUZZ_CHECK(b.ok >= a.ok && b.ok_some_lost >= a.ok_some_lost && b.lost_frames >= a.lost_frames &&
-                 b.initial >= a.initial && b.repeated >= a.repeated && b.wrong_sequence >= a.wrong_sequence &&
-                 b.wrong_crc >= a.wrong_crc && b.wrong_length >= a.wrong_length && b.no_new_data >= a.no_new_data,
-             "a counter went down");
-}
+using dservo::fuzz::check_e2e_monotonic;
+using dservo::fuzz::e2e_total;
 
 enum Kind : uint8_t { kCommand, kSetpoint, kKnotA, kKnotB, kStatus, kPosition, kKinds };
 
@@ -121,12 +112,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
     const bool crc_ok = f.len >= 2 && f.len <= 8 && f.data[0] == dp::e2e_crc(x.cfg.data_id, f);
     const bool len_ok = f.len == x.cfg.frame_len;
     const dp::ReceiveResult r = receive(k, node, x, f);
-    monotonic(before, x.st.counters);
+    check_e2e_monotonic(before, x.st.counters);
     if (f.id != sys::system_cob_id(x.base, node)) {
-      FUZZ_CHECK(r.status == dp::CodecStatus::kWrongId && total(x.st.counters) == total(before), "foreign id counted");
+      FUZZ_CHECK(r.status == dp::CodecStatus::kWrongId && e2e_total(x.st.counters) == e2e_total(before), "foreign id counted");
       continue;
     }
-    FUZZ_CHECK(total(x.st.counters) == total(before) + 1 || total(before) >= UINT32_MAX,
+    FUZZ_CHECK(e2e_total(x.st.counters) == e2e_total(before) + 1 || e2e_total(before) >= UINT32_MAX,
                "check not counted exactly once");
     if (r.status == dp::CodecStatus::kOk) {
       FUZZ_CHECK(dp::e2e_deliverable(r.e2e) && crc_ok && len_ok, "delivered without a good E2E check");
