@@ -116,7 +116,15 @@ fi
 
 # --- 3. wake-up latency in real time --------------------------------------------------------
 echo; echo "3. wake-up latency of a 1 kHz loop (us), SCHED_OTHER, 2000 cycles each"
-"$dservo" run "$scen" --mode realtime --no-plot --quiet --json --out "$work/rt" > /dev/null || true
+# Exit 3 (a joint faulted or lagged: real time on a loaded machine) still leaves each firmware's
+# wake-up statistics in its summary; any other failure ends the benchmark.
+rt_status=0
+"$dservo" run "$scen" --mode realtime --no-plot --quiet --json --out "$work/rt" > /dev/null || rt_status=$?
+if ((rt_status != 0 && rt_status != 3)); then
+  echo "   dservo run --mode realtime failed (exit $rt_status)" >&2
+  exit 1
+fi
+((rt_status == 3)) && echo "   (the real-time run exited 3: a joint faulted or lagged; the latencies stand)"
 for j in 1 2 3; do
   "$py" -c "import json,sys; w=json.load(open(sys.argv[1]))['wake_latency_us']; print(f'   dservo-fw joint $j: min {w[\"min\"]:.0f}  mean {w[\"mean\"]:.0f}  p99 <= {w[\"p99_upper\"]:.0f}  max {w[\"max\"]:.0f}  ({w[\"samples\"]} wake-ups)')" "$work/rt/fw$j-summary.json"
 done

@@ -9,7 +9,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 secs=${1:-600}
-shift || true
+if (($# > 0)); then shift; fi
 build=build/fuzz
 if [[ ! -d $build ]]; then cmake --preset fuzz >/dev/null || exit 1; fi
 cmake --build --preset fuzz -j"$(nproc)" >/dev/null || { echo "run-long: build failed" >&2; exit 1; }
