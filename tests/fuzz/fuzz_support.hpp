@@ -111,12 +111,12 @@ inline bool names_file_line_field(const std::string& msg, const std::string& fil
 // E2E checker counters: every check counted (the total), and none ever going down.
 inline uint64_t e2e_total(const protocol::E2ECounters& c) {
   return uint64_t{c.ok} + c.ok_some_lost + c.initial + c.repeated + c.wrong_sequence + c.wrong_crc +
-         c.wrong_length + c.no_new_data;
+         c.wrong_length + c.no_new_data + c.late;
 }
 inline void check_e2e_monotonic(const protocol::E2ECounters& a, const protocol::E2ECounters& b) {
   FUZZ_CHECK(b.ok >= a.ok && b.ok_some_lost >= a.ok_some_lost && b.lost_frames >= a.lost_frames &&
                  b.initial >= a.initial && b.repeated >= a.repeated && b.wrong_sequence >= a.wrong_sequence &&
-                 b.wrong_crc >= a.wrong_crc && b.wrong_length >= a.wrong_length && b.no_new_data >= a.no_new_data,
+                 b.wrong_crc >= a.wrong_crc && b.wrong_length >= a.wrong_length && b.no_new_data >= a.no_new_data && b.late >= a.late,
              "a counter went down");
 }
 

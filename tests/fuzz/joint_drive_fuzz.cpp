@@ -15,6 +15,9 @@
 //    decrease;
 //  - drive: v_c finite, non-zero only in Operation enabled and within its own limit 0x2011 at
 //    its LSB 0x2012; its commands-accepted count never decreases;
+//  - drive: its CiA 402 state changes only along the standard's transitions (1..16, the combined
+//    3+4 included), checked after every frame, SYNC and end of cycle, or to Not ready to switch
+//    on by an NMT reset of the node (application) that addressed it;
 //  - twin A and twin B: the same joint frames, the same drive voltage and CiA 402 state;
 //  - on a clean bus (every operation so far a pass) the loop is closed by cycle 200 and the
 //    joint follows its move within 0.05 rad (the harness itself reaches the running loop).
@@ -123,6 +126,52 @@ bool crc_good_for(const dp::Frame& f, bool to_drive) {
   return f.len == c.frame_len && f.data[0] == dp::e2e_crc(c.data_id, f);
 }
 
+// The state changes of CiA 402's state machine (its transitions 1..16), plus 3 and 4 taken in
+// one step (drive_step's combined Switch on + Enable operation).
+bool legal_transition(dp::cia402::State from, dp::cia402::State to) {
+  using St = dp::cia402::State;
+  if (from == to) return true;
+  if (to == St::kFaultReactionActive) return from != St::kFault;  // 13
+  switch (from) {
+    case St::kNotReadyToSwitchOn:
+      return to == St::kSwitchOnDisabled;  // 1
+    case St::kSwitchOnDisabled:
+      return to == St::kReadyToSwitchOn;  // 2
+    case St::kReadyToSwitchOn:
+      return to == St::kSwitchedOn || to == St::kSwitchOnDisabled || to == St::kOperationEnabled;  // 3, 7, 3+4
+    case St::kSwitchedOn:
+      return to == St::kOperationEnabled || to == St::kReadyToSwitchOn || to == St::kSwitchOnDisabled;  // 4, 6, 10
+    case St::kOperationEnabled:
+      return to == St::kSwitchedOn || to == St::kReadyToSwitchOn || to == St::kSwitchOnDisabled ||
+             to == St::kQuickStopActive;  // 5, 8, 9, 11
+    case St::kQuickStopActive:
+      return to == St::kSwitchOnDisabled || to == St::kOperationEnabled;  // 12, 16
+    case St::kFaultReactionActive:
+      return to == St::kFault;  // 14
+    case St::kFault:
+      return to == St::kSwitchOnDisabled;  // 15
+  }
+  return false;
+}
+
+// NMT "reset node" (0x81) addressed to drive 1 (or to all): the node restarts its application,
+// the state machine from power-on.
+bool resets_drive(const dp::Frame& f) {
+  return f.id == 0u && f.len == 2 && f.data[0] == 0x81u && (f.data[1] == 0u || f.data[1] == 1u);
+}
+
+// Tracks one drive's CiA 402 state across its calls.
+struct StateWatch {
+  dp::cia402::State last = dp::cia402::State::kNotReadyToSwitchOn;
+  void check(const sim::DriveNode& d, bool reset_ok, const char* where, uint32_t k) {
+    const dp::cia402::State now = d.state();
+    FUZZ_CHECK(legal_transition(last, now) || (reset_ok && now == dp::cia402::State::kNotReadyToSwitchOn),
+               "cycle %u, %s: CiA 402 state %d -> %d is no transition of the standard", k, where,
+               static_cast<int>(last), static_cast<int>(now));
+    last = now;
+  }
+};
+
 template <class S>
 struct Twin {
   jt::Joint<S> joint;
@@ -132,6 +181,7 @@ struct Twin {
   std::vector<dp::Frame> to_joint, to_drive;  // in flight for the next call
   jt::Counters last{};
   uint32_t last_accepted = 0;
+  StateWatch watch;
 
   bool init() {
     if (!joint.init(joint_config()).ok()) return false;
@@ -252,8 +302,14 @@ void run(Bytes& in) {
     apply(op, a.to_drive, history, in, true);
     b.to_drive = a.to_drive;
     const std::vector<dp::Frame> b_drive = with_corrupt_copies(b.to_drive, true, salt);
-    for (const dp::Frame& f : a.to_drive) a.drive.on_frame(f, k);
-    for (const dp::Frame& f : b_drive) b.drive.on_frame(f, k);
+    for (const dp::Frame& f : a.to_drive) {
+      a.drive.on_frame(f, k);
+      a.watch.check(a.drive, resets_drive(f), "frame", k);
+    }
+    for (const dp::Frame& f : b_drive) {
+      b.drive.on_frame(f, k);
+      b.watch.check(b.drive, resets_drive(f), "frame", k);
+    }
     a.to_drive.clear();
     b.to_drive.clear();
 
@@ -261,6 +317,8 @@ void run(Bytes& in) {
     if (k > 0) {
       a.motor.advance(a.drive.end_cycle(k - 1));
       b.motor.advance(b.drive.end_cycle(k - 1));
+      a.watch.check(a.drive, false, "end of cycle", k);
+      b.watch.check(b.drive, false, "end of cycle", k);
       check_drive(a.drive, a.last_accepted);
       check_drive(b.drive, b.last_accepted);
       FUZZ_CHECK(a.drive.command_voltage_V() == b.drive.command_voltage_V() && a.drive.state() == b.drive.state(),
@@ -272,6 +330,8 @@ void run(Bytes& in) {
     sync_counter = dp::sync::next_counter(sync_counter, dp::sync::kMaxOverflow);
     a.drive.on_sync(k, sync_counter, a.motor.sensors());
     b.drive.on_sync(k, sync_counter, b.motor.sensors());
+    a.watch.check(a.drive, false, "SYNC", k);
+    b.watch.check(b.drive, false, "SYNC", k);
     a.queue_drive_outputs();
     b.queue_drive_outputs();
 

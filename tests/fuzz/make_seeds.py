@@ -68,15 +68,30 @@ def main():
     for cs in (0x43, 0x4B, 0x60, 0x80):
         sdo += bytes([2]) + frame(0x581, [cs, 0x17, 0x10, 0, 100, 0, 0, 0])
     write("fuzz_sdo", "seed-transfers", sdo)
-    # Cyclic: a TPDO1 stream with consecutive counters, TPDO2 changes, RPDO1 commands.
-    cyc = bytes([3, 2])
-    for k in range(20):
+    # Cyclic: node 3, overflow 30. Per SYNC cycle (counter s, a = s mod 15) the bound TPDO1 and
+    # RPDO1 of the cycle, a TPDO2 change every fifth, a duplicate and a late frame now and then,
+    # then the next SYNC (0xE1: with e2e_open_cycle, 0xE0: without); the unbound streams after.
+    cyc = bytes([2, 2, 1])
+    s = 1
+    for k in range(40):
+        a = s % 15
         pos = struct.pack("<i", 1000 * k - 7000)
         vel = struct.pack("<h", 300 * k - 3000)
-        cyc += bytes([0]) + sealed(0x183, [(k % 15) | (4 << 4)] + list(pos) + list(vel))
+        fb = sealed(0x183, [a | (4 << 4)] + list(pos) + list(vel))
+        cyc += bytes([0]) + fb
+        cmd = sealed(0x203, [a] + [0x0F, 0x00] + list(struct.pack("<h", 50 * k)))
+        cyc += bytes([1]) + cmd
+        if k % 7 == 3:
+            cyc += bytes([1]) + cmd  # a duplicate: repeated
+        if k % 9 == 4:
+            cyc += bytes([0]) + sealed(0x183, [((s - 2) % 15) | (4 << 4)] + list(pos) + list(vel))  # late
         if k % 5 == 0:
-            cyc += bytes([1]) + sealed(0x283, [(k // 5) % 15, 0x37, 0x02, 0xFF, 0, 0])
-        cyc += bytes([2]) + sealed(0x203, [(k % 15)] + [0x0F, 0x00] + list(struct.pack("<h", 50 * k)))
+            cyc += bytes([2]) + sealed(0x283, [(k // 5) % 15, 0x37, 0x02, 0xFF, 0, 0])
+        cyc += bytes([0xE1 if k % 2 == 0 else 0xE0])
+        s = s % 30 + 1
+    for k in range(20):
+        cyc += bytes([3]) + sealed(0x183, [(k % 15) | (4 << 4)] + list(struct.pack("<i", k)) + [0, 0])
+        cyc += bytes([4]) + sealed(0x203, [(k % 15)] + [0x0F, 0x00] + list(struct.pack("<h", 50 * k)))
     write("fuzz_cyclic", "seed-streams", cyc)
     # CiA 402: the enabling sequence, a quick stop, a fault and its reset.
     cia = struct.pack("<HB", 0x0237, 4)
