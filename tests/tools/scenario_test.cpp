@@ -54,14 +54,14 @@ TEST(ScenarioReader, GoodScenarioIsAccepted) {
 }
 
 TEST(ScenarioReader, WrongTypesNameFileLineAndField) {
-  EXPECT_EQ(error_of(with("mode: lockstep", "mode: [lockstep]")).rfind(kFile + ":5: mode: = [...]: allowed lockstep | realtime", 0), 0u)
+  EXPECT_EQ(error_of(with("mode: lockstep", "mode: [lockstep]")).rfind(kFile + ":5: mode = [...]: allowed lockstep | realtime", 0), 0u)
       << error_of(with("mode: lockstep", "mode: [lockstep]"));
-  EXPECT_EQ(error_of(with("name: t", "name: [t]")).rfind(kFile + ":1: name: = [...]: must be a text", 0), 0u)
+  EXPECT_EQ(error_of(with("name: t", "name: [t]")).rfind(kFile + ":1: name = [...]: must be a text", 0), 0u)
       << error_of(with("name: t", "name: [t]"));
   EXPECT_EQ(error_of(with("period_s: 0.001", "period_s: {a: 1}")).rfind(kFile + ":3: period_s: {...} must be a number", 0), 0u)
       << error_of(with("period_s: 0.001", "period_s: {a: 1}"));
   EXPECT_NE(error_of(std::string(kGood) + "controller2: {scalar: [fixed]}\n").find("unknown key"), std::string::npos);
-  EXPECT_NE(error_of(with("scheme: 2,", "scheme: 2, scalar: [fixed],")).find("controller.scalar: = [...]: allowed double | fixed | float"),
+  EXPECT_NE(error_of(with("scheme: 2,", "scheme: 2, scalar: [fixed],")).find("controller.scalar = [...]: allowed double | fixed | float"),
             std::string::npos)
       << error_of(with("scheme: 2,", "scheme: 2, scalar: [fixed],"));
 }
@@ -89,37 +89,37 @@ TEST(ScenarioReader, FilesystemErrorsAreScenarioErrors) {
 
 TEST(ScenarioReader, InitialAnglesMustBeFiniteAndInsideTheJointLimits) {
   const std::string nan = error_of(std::string(kGood) + "initial_q_rad: [.nan, .inf, 0, 0, 0, 0]\n");
-  EXPECT_EQ(nan.rfind(kFile + ":10: initial_q_rad[0]: = nan: allowed [", 0), 0u) << nan;
+  EXPECT_EQ(nan.rfind(kFile + ":10: initial_q_rad[0] = nan: allowed [", 0), 0u) << nan;
   const std::string big = error_of(std::string(kGood) + "initial_q_rad: [0, 1e300, 0, 0, 0, 0]\n");
-  EXPECT_EQ(big.rfind(kFile + ":10: initial_q_rad[1]: = 1e+300: allowed [", 0), 0u) << big;
+  EXPECT_EQ(big.rfind(kFile + ":10: initial_q_rad[1] = 1e+300: allowed [", 0), 0u) << big;
   const std::string count = error_of(std::string(kGood) + "initial_q_rad: [0, 0]\n");
   EXPECT_NE(count.find("initial_q_rad: has 2 entries, the model has 6 joints"), std::string::npos) << count;
 }
 
 TEST(ScenarioReader, PeriodIsCheckedAgainstTheFirmwaresRange) {
   const std::string e = error_of(with("period_s: 0.001", "period_s: 5e-5"));
-  EXPECT_EQ(e.rfind(kFile + ":3: period_s: = 5e-05: allowed [0.0001, 0.1]", 0), 0u) << e;
+  EXPECT_EQ(e.rfind(kFile + ":3: period_s = 5e-05: allowed [0.0001, 0.1]", 0), 0u) << e;
   EXPECT_EQ(app::range::kPeriod_s.lo, 1e-4);  // the bound above is the firmware's own
 }
 
 TEST(ScenarioReader, TrajectoryTimingAndTheSpeedLimitItNeedsAreChecked) {
   const std::string tiny = error_of(with("duration_s: 1}", "duration_s: 1e-9}"));
-  EXPECT_EQ(tiny.rfind(kFile + ":9: joints[0].trajectory.duration_s: = 1e-09: allowed [0.001,", 0), 0u) << tiny;
+  EXPECT_EQ(tiny.rfind(kFile + ":9: joints[0].trajectory.duration_s = 1e-09: allowed [0.001,", 0), 0u) << tiny;
   // Within the firmware's duration range but too fast for its speed limit range.
   const std::string fast = error_of(with("q1_rad: 1, duration_s: 1}", "q1_rad: 2.7, duration_s: 0.001}"));
-  EXPECT_NE(fast.find("joints[0].trajectory.duration_s: = 0.001: the move needs a speed limit of 10125 rad/s"), std::string::npos) << fast;
+  EXPECT_NE(fast.find("joints[0].trajectory.duration_s = 0.001: the move needs a speed limit of 10125 rad/s"), std::string::npos) << fast;
 }
 
 TEST(ScenarioReader, TargetsOutsideTheJointLimitsAreRefused) {
   const std::string e = error_of(with("q1_rad: 1,", "q1_rad: 4,"));
-  EXPECT_EQ(e.rfind(kFile + ":9: joints[0].trajectory.q1_rad: = 4: allowed [", 0), 0u) << e;
+  EXPECT_EQ(e.rfind(kFile + ":9: joints[0].trajectory.q1_rad = 4: allowed [", 0), 0u) << e;
   const std::string j = error_of(with("joint: 1", "joint: 7"));
-  EXPECT_NE(j.find("joints[0].joint: = 7: allowed [1, 6]"), std::string::npos) << j;
+  EXPECT_NE(j.find("joints[0].joint = 7: allowed [1, 6]"), std::string::npos) << j;
 }
 
 TEST(ScenarioReader, FilterAndDesignRangesAreTheFirmwares) {
   const std::string e = error_of(with("zeta: 0.8}", "zeta: 0.8, svf: {omega_nf_rad_s: 0.5}}"));
-  EXPECT_NE(e.find("controller.svf.omega_nf_rad_s: = 0.5: allowed [1, 100000]"), std::string::npos) << e;
+  EXPECT_NE(e.find("controller.svf.omega_nf_rad_s = 0.5: allowed [1, 100000]"), std::string::npos) << e;
 }
 
 TEST(ScenarioReader, ShippedScenariosLoad) {
@@ -146,9 +146,9 @@ TEST(ScenarioReader, SimulatorFaultsBecomeItsOptions) {
   // A cycle beyond the run (1 s at 1 ms: cycles 0..999), a joint the scenario does not drive,
   // an unknown injection: each refused with its line and field.
   std::string e = error_of(std::string(kGood) + "faults:\n  stall: {joint: 1, cycle: 1000}\n");
-  EXPECT_NE(e.find(kFile + ":11: faults.stall.cycle: = 1000: allowed [0, 999]"), std::string::npos) << e;
+  EXPECT_NE(e.find(kFile + ":11: faults.stall.cycle = 1000: allowed [0, 999]"), std::string::npos) << e;
   e = error_of(std::string(kGood) + "faults:\n  stall: {joint: 2, cycle: 10}\n");
-  EXPECT_NE(e.find("faults.stall.joint: = 2: not a driven joint"), std::string::npos) << e;
+  EXPECT_NE(e.find("faults.stall.joint = 2: not a driven joint"), std::string::npos) << e;
   e = error_of(std::string(kGood) + "faults:\n  melt: {joint: 1}\n");
   EXPECT_NE(e.find(kFile + ":11: faults.melt: unknown key"), std::string::npos) << e;
 }
@@ -165,7 +165,7 @@ TEST(ScenarioReader, BusFaultsBecomeTheBrokersRules) {
   EXPECT_EQ(s.bus_faults[2].rule, "drop:rate=0.5,id=0x80,mask=0x7FF");
   EXPECT_EQ(s.bus_fault_seed, 7u);
   std::string e = error_of(std::string(kGood) + "bus_faults:\n  - {kind: drop, rate: 1.5, frame: sync}\n");
-  EXPECT_NE(e.find(kFile + ":11: bus_faults[0].rate: = 1.5: allowed [0, 1]"), std::string::npos) << e;
+  EXPECT_NE(e.find(kFile + ":11: bus_faults[0].rate = 1.5: allowed [0, 1]"), std::string::npos) << e;
   e = error_of(std::string(kGood) + "bus_faults:\n  - {kind: delay, rate: 0.1, frame: sync}\n");
   EXPECT_NE(e.find("bus_faults[0]: delay needs us or ms"), std::string::npos) << e;
 }
@@ -180,9 +180,9 @@ TEST(ScenarioReader, ExpectNamesJointKindAndWindow) {
   EXPECT_EQ(s.expect.faults[0].last_cycle, 160);
   EXPECT_EQ(s.expect.missed_cycles_max, 3);
   std::string e = error_of(std::string(kGood) + "expect:\n  faults: [{joint: 1, kind: x, cycle: [160, 100]}]\n");
-  EXPECT_NE(e.find("expect.faults[0].cycle: = [160, 100]: the last cycle is before the first"), std::string::npos) << e;
+  EXPECT_NE(e.find("expect.faults[0].cycle = [160, 100]: the last cycle is before the first"), std::string::npos) << e;
   e = error_of(std::string(kGood) + "expect:\n  faults: [{joint: 1, kind: Bad-Kind, cycle: [1, 2]}]\n");
-  EXPECT_NE(e.find("expect.faults[0].kind: = Bad-Kind"), std::string::npos) << e;
+  EXPECT_NE(e.find("expect.faults[0].kind = Bad-Kind"), std::string::npos) << e;
 }
 
 }  // namespace

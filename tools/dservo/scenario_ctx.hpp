@@ -33,7 +33,9 @@ inline std::string text_of(const YAML::Node& n) {
 struct Ctx {
   std::string file;
   [[noreturn]] void fail(const YAML::Node& n, const std::string& field, const std::string& rule) const {
-    throw ScenarioError(fmt::format("{}:{}: {}: {}", file, line_of(n), field, rule));
+    // "field = value: why" where the rule quotes the value, else "field: rule".
+    const bool quotes_value = rule.rfind("= ", 0) == 0;
+    throw ScenarioError(fmt::format("{}:{}: {}{}{}", file, line_of(n), field, quotes_value ? " " : ": ", rule));
   }
   void only(const YAML::Node& map, const std::string& where, const std::set<std::string>& keys) const {
     if (!map.IsMap()) fail(map, where.empty() ? "(file)" : where, "must be a mapping");
