@@ -1,6 +1,8 @@
 // NMT module control, SYNC and heartbeat frames, and the NMT slave state machine and
 // heartbeat consumer they drive. Every accepted frame is in range and re-encodes to the same
-// bytes; the state machine only takes its four states; the consumer's timeout count only grows.
+// bytes; the state machine only takes its four states; the consumer's timeout count only grows;
+// the heartbeat producer (period 0, 50, 100 or 150 ms) sends on its first call, never with a
+// period of 0, and after every call its last send lies less than one period back.
 #include "dservo/protocol/nmt.hpp"
 #include "fuzz_support.hpp"
 
@@ -19,9 +21,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
   Bytes in(data, size);
   nmt::NodeMachine node;
   nmt::node_boot(node);
-  const nmt::HeartbeatConsumerConfig consumer{static_cast<uint8_t>(1 + in.u8() % 127),
-                                              1000u * (in.u8() % 8)};
+  const uint8_t node_byte = in.u8();
+  const uint8_t time_byte = in.u8();  // bits 0..2 the consumer's timeout, 3..4 the producer's period
+  const nmt::HeartbeatConsumerConfig consumer{static_cast<uint8_t>(1 + node_byte % 127), 1000u * (time_byte % 8u)};
   nmt::HeartbeatConsumerState cst;
+  const nmt::HeartbeatProducerConfig producer{static_cast<uint16_t>(50u * ((time_byte >> 3) % 4u))};
+  nmt::HeartbeatProducerState pst;
   uint32_t now_us = in.u32();
   uint32_t timeouts = 0;
   while (!in.empty()) {
@@ -29,6 +34,15 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
     dp::Frame f = in.frame();
     if (how & 1) f.id = (how & 2) ? dp::kNmtCobId : ((how & 4) ? dp::kSyncCobId : 0x700u + (f.id & 0x7Fu));
     now_us += in.u8() * 97u;
+    const bool first = !pst.started;
+    const bool due = nmt::heartbeat_producer_due(producer, pst, now_us);
+    if (producer.period_ms == 0u) {
+      FUZZ_CHECK(!due, "a heartbeat with period 0");
+    } else {
+      FUZZ_CHECK(!first || due, "no heartbeat on the first call");
+      FUZZ_CHECK(now_us - pst.last_sent_us < 1000u * producer.period_ms, "last heartbeat %u us back, period %u ms",
+                 now_us - pst.last_sent_us, producer.period_ms);
+    }
 
     nmt::NmtRequest r;
     if (nmt::decode_nmt(f, r)) {
