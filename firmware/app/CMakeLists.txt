@@ -2,7 +2,7 @@
 # telemetry, summary). dservo_fw_config is its configuration reader, shared with the tests.
 find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
-add_library(dservo_fw_config STATIC src/config.cpp)
+add_library(dservo_fw_config STATIC src/config.cpp src/ff_table.cpp)
 target_include_directories(dservo_fw_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(dservo_fw_config PUBLIC dservo_joint PRIVATE yaml-cpp dservo_input dservo_warnings)
 
