@@ -65,7 +65,8 @@ class Reader {
       if (!known) {
         std::string list;
         for (const char* a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
-        fail(it->first, join_path(path, key) + ": unknown key (allowed here: " + list + ")");
+        // Printable: a key may hold any byte.
+        fail(it->first, join_path(path, input::excerpt(key)) + ": unknown key (allowed here: " + list + ")");
       }
     }
   }

@@ -135,6 +135,13 @@ TEST(FwConfigInput, DuplicateKeyIsAnErrorNamingBothLines) {
       << error_of(t);
 }
 
+// A key may hold any byte (a double-quoted "\0" is a NUL): quoted printably in the message.
+TEST(FwConfigInput, KeysWithNonPrintableBytesAreQuotedPrintably) {
+  const std::string e = error_of(std::string("\"a\\0\\x1B\": 1\n") + kGood);
+  EXPECT_EQ(e.rfind("j.yaml:1: a\\x00\\x1B: unknown key", 0), 0u) << e;
+  for (char ch : e) EXPECT_TRUE(static_cast<unsigned char>(ch) >= 0x20 && static_cast<unsigned char>(ch) < 0x7F) << e;
+}
+
 TEST(FwConfigInput, ComplexKeyAndWrongTypesAreNamedNotYamlCppErrors) {
   EXPECT_NE(error_of(std::string(kGood) + "? [a]\n: 1\n").find("j.yaml:12: (key): a key must be a plain name"),
             std::string::npos)

@@ -208,5 +208,13 @@ TEST(ModelFileInput, DuplicateAndComplexKeysAreRefusedWithTheirLine) {
   EXPECT_EQ(cx.find("foreign exception"), std::string::npos) << cx;
 }
 
+// A key may hold any byte (a double-quoted "\0" is a NUL): quoted printably in the message.
+TEST(ModelFileInput, KeysWithNonPrintableBytesAreQuotedPrintably) {
+  const std::string text = read_text(test::model_path("textbook-2link.yaml"));
+  const std::string e = string_error_of("\"a\\0\\x1B\": 1\n" + text);
+  EXPECT_NE(e.find("a\\x00\\x1B: unknown key"), std::string::npos) << e;
+  for (char ch : e) EXPECT_TRUE(static_cast<unsigned char>(ch) >= 0x20 && static_cast<unsigned char>(ch) < 0x7F) << e;
+}
+
 }  // namespace
 }  // namespace dservo::sim

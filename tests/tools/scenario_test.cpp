@@ -73,6 +73,16 @@ TEST(ScenarioReader, ComplexAndDuplicateKeysAreRefused) {
   EXPECT_EQ(dup.rfind(kFile + ":10: mode: duplicate key (first given on line 5)", 0), 0u) << dup;
 }
 
+// A key may hold any byte (a double-quoted "\0" is a NUL): the message quotes it printably, so
+// that it is never cut at the NUL nor writes control bytes to the terminal.
+TEST(ScenarioReader, KeysWithNonPrintableBytesAreQuotedPrintably) {
+  const std::string e = error_of(std::string(kGood) + "\"a\\0\\x1B\": 1\n");
+  EXPECT_EQ(e.rfind(kFile + ":10: a\\x00\\x1B: unknown key", 0), 0u) << e;
+  for (char ch : e) EXPECT_TRUE(static_cast<unsigned char>(ch) >= 0x20 && static_cast<unsigned char>(ch) < 0x7F) << e;
+  const std::string dup = error_of(std::string(kGood) + "\"a\\0\": 1\n\"a\\0\": 2\n");
+  EXPECT_EQ(dup.rfind(kFile + ":11: a\\x00: duplicate key (first given on line 10)", 0), 0u) << dup;
+}
+
 TEST(ScenarioReader, FilesystemErrorsAreScenarioErrors) {
   const std::string long_model = error_of(with("../models/puma560.yaml", std::string(5000, 'x') + ".yaml"));
   EXPECT_EQ(long_model.rfind(kFile + ":2: model: no such file", 0), 0u) << long_model;

@@ -44,7 +44,8 @@ struct Ctx {
       if (!keys.count(k)) {
         std::string allowed;
         for (const auto& a : keys) allowed += (allowed.empty() ? "" : ", ") + a;
-        fail(kv.first, where.empty() ? k : where + "." + k, "unknown key (allowed: " + allowed + ")");
+        const std::string shown = input::excerpt(k);  // printable: a key may hold any byte
+        fail(kv.first, where.empty() ? shown : where + "." + shown, "unknown key (allowed: " + allowed + ")");
       }
     }
   }

@@ -46,7 +46,8 @@ class Reader {
       if (!allowed.count(k)) {
         std::string list;
         for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-        fail(kv.first, where.empty() ? k : where + "." + k, "unknown key (allowed: " + list + ")");
+        const std::string shown = input::excerpt(k);  // printable: a key may hold any byte
+        fail(kv.first, where.empty() ? shown : where + "." + shown, "unknown key (allowed: " + list + ")");
       }
     }
   }

@@ -105,7 +105,8 @@ inline void scan_keys(const YAML::Node& n, const std::string& path, KeyProblem& 
         return;
       }
       const std::string key = k.Scalar();
-      const std::string field = path.empty() ? key : path + "." + key;
+      // The path quotes the key printably (a key may hold any byte, NUL included).
+      const std::string field = path.empty() ? excerpt(key) : path + "." + excerpt(key);
       if (!seen_keys.insert(key).second) {
         int first = 0;
         for (const auto& f : first_line) {
