@@ -181,6 +181,30 @@ TEST(EndToEnd, BadScenarioNamesTheFileLineAndField) {
   EXPECT_NE(r.out.find("controller.scheme"), std::string::npos) << r.out;
 }
 
+// The scenario's name goes into the generated firmware configurations (the coupling table's
+// path): YAML's own characters in it reach the firmware intact, and a control byte is refused
+// at the name's line before anything runs.
+TEST(EndToEnd, ScenarioNameWithYamlCharactersReachesTheFirmware) {
+  const fs::path dir = out_dir("name");
+  fs::create_directories(dir);
+  std::string text = slurp(kScenarios + "puma560-scheme3-ff.yaml");
+  text.replace(text.find("name: puma560-scheme3-ff"), 24, "name: \"a: b #c [d] & *e, 'f'\"");
+  text.replace(text.find("../models/"), 10, kScenarios + "../models/");
+  text.replace(text.find("duration_s: 2.0"), 15, "duration_s: 0.3");
+  std::ofstream(dir / "odd.yaml") << text;
+  const Result r = run("run " + (dir / "odd.yaml").string() + " --no-plot --quiet --out " + (dir / "out").string());
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_TRUE(fs::exists(dir / "out" / "plan" / "a: b #c [d] & *e, 'f'-joint1-coupling.csv"));
+  EXPECT_TRUE(fs::exists(dir / "out" / "telemetry.csv"));
+  std::string esc = text;
+  esc.replace(esc.find("name: \""), 7, "name: \"\\x1B");
+  std::ofstream(dir / "esc.yaml") << esc;
+  const Result e = run("run " + (dir / "esc.yaml").string() + " --no-plot --quiet --out " + (dir / "out2").string());
+  EXPECT_EQ(e.status, 2) << e.out;
+  EXPECT_NE(e.out.find("esc.yaml:5: name = '\\x1Ba: b"), std::string::npos) << e.out;
+  EXPECT_NE(e.out.find("printable ASCII"), std::string::npos) << e.out;
+}
+
 // Ctrl-C in mid-run: `dservo run` stops, and none of the processes it started is left.
 TEST(EndToEnd, InterruptLeavesNoOrphans) {
   const fs::path d = out_dir("interrupt");

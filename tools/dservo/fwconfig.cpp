@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
 
 #include "config.hpp"
 #include "run.hpp"
@@ -55,7 +56,10 @@ void write_firmware_config(const Scenario& s, const JointSpec& j, const sim::Arm
   f << fmt::format("scalar: {}\nvelocity_source: {}\n", c.scalar, c.velocity);
   f << fmt::format("feedforward: {}\n", c.feedforward ? "true" : "false");
   if (!coupling_table.empty() && c.model_feedforward) {
-    f << fmt::format("disturbance_feedforward:\n  table: {}\n", coupling_table);
+    // Double-quoted: the path holds the scenario's name, which may hold YAML's own characters.
+    YAML::Emitter quoted;
+    quoted << YAML::DoubleQuoted << coupling_table;
+    f << fmt::format("disturbance_feedforward:\n  table: {}\n", quoted.c_str());
   }
   f << fmt::format("limits:\n  q_min_rad: {:.17g}\n  q_max_rad: {:.17g}\n  qdot_max_rad_s: {:.17g}\n  v_max_V: {:.17g}\n",
                    q_min, q_max, qdot_max, v_max);

@@ -1,5 +1,6 @@
 #include "scenario.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <optional>
@@ -97,9 +98,15 @@ Scenario read_scenario(const Ctx& c, const YAML::Node& root) {
   s.file = path;
   s.dir = std::filesystem::path(path).parent_path().string();
   s.name = c.str(root, "", "name", {}, std::filesystem::path(path).stem().string());
-  if (s.name.empty() || s.name.size() > 100 || s.name.find_first_of("/\\") != std::string::npos ||
+  // The name goes into file names, the generated firmware configurations and the terminal:
+  // printable ASCII only (no control byte, no NUL that would cut a path).
+  const bool printable = std::all_of(s.name.begin(), s.name.end(), [](char ch) {
+    const auto u = static_cast<unsigned char>(ch);
+    return u >= 0x20 && u < 0x7F;
+  });
+  if (s.name.empty() || s.name.size() > 100 || !printable || s.name.find_first_of("/\\") != std::string::npos ||
       s.name == "." || s.name == "..") {
-    c.fail(root["name"], "name", "= '" + input::excerpt(s.name) + "': must be 1 to 100 characters, no '/' (it names the run's folder and files)");
+    c.fail(root["name"], "name", "= '" + input::excerpt(s.name) + "': must be 1 to 100 printable ASCII characters, no '/' or '\\' (it names the run's folder and files)");
   }
   const std::string model = c.str(root, "", "model", {}, std::nullopt);
   s.model = std::filesystem::path(model).is_absolute() ? model : (std::filesystem::path(s.dir) / model).lexically_normal().string();
