@@ -20,3 +20,15 @@ target_compile_definitions(no_false_trip_tests PRIVATE DSERVO_TOOL="$<TARGET_FIL
                            DSERVO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_include_directories(no_false_trip_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
 add_dependencies(no_false_trip_tests dservo)
+
+# `dservo run --engine inproc` against the process engine, every shipped scenario: the same
+# telemetry, plant and firmware CSVs byte for byte, the same bus log from the first SYNC.
+file(GLOB _engine_scenarios ${PROJECT_SOURCE_DIR}/host_sim/scenarios/*.yaml)
+foreach(path ${_engine_scenarios})
+  get_filename_component(scen ${path} NAME_WE)
+  add_test(NAME EnginesAgreeBitForBit.${scen}
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/engines_agree.py
+                   --dservo $<TARGET_FILE:dservo> --scenario ${path}
+                   --work ${CMAKE_CURRENT_BINARY_DIR}/engines/${scen})
+  set_tests_properties(EnginesAgreeBitForBit.${scen} PROPERTIES LABELS integration TIMEOUT 900)
+endforeach()

@@ -20,6 +20,7 @@ inline constexpr int kRunJointFailed = 3;     // a joint faulted, lagged or ende
 
 struct RunOptions {
   std::string scenario, bus, mode, out_dir;
+  std::string engine = "processes";  // or "inproc" (engine_inproc.hpp)
   bool quiet = false;
 };
 

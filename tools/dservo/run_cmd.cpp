@@ -21,6 +21,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "engine_inproc.hpp"
 #include "plan.hpp"
 #include "process.hpp"
 #include "run.hpp"
@@ -168,14 +169,20 @@ RunResult run_scenario(const RunOptions& o) {
   // resolve against the configuration's own folder.
   const fs::path out =
       fs::absolute(o.out_dir.empty() ? fs::path("runs") / s.name : fs::path(o.out_dir));
+  const bool inproc = o.engine == "inproc";
+  if (inproc) {
+    if (!o.bus.empty()) throw ScenarioError("--bus " + o.bus + ": the in-process engine has no bus to choose (--engine processes)");
+    const std::string why = inproc_refusal(s, mode);
+    if (!why.empty()) throw ScenarioError(why);
+  }
   fs::create_directories(out);
-  const BusChoice bus = choose_bus(o.bus);
+  const BusChoice bus = inproc ? BusChoice{"inproc", "one process, no bus", "", false} : choose_bus(o.bus);
   if (!s.bus_faults.empty() && !bus.loopback) {
     throw ScenarioError(fmt::format("{}:{}: bus_faults: only the loopback bus injects faults, and the bus is {} (run without --bus, or with --bus loopback:NAME)",
                                     s.file, s.bus_faults.front().line, bus.spec));
   }
-  const std::string sim_program = find_program("dservo-sim", "host_sim");
-  const std::vector<std::string> injections = injection_args(s, sim_program, out);
+  const std::string sim_program = inproc ? std::string() : find_program("dservo-sim", "host_sim");
+  const std::vector<std::string> injections = inproc ? std::vector<std::string>() : injection_args(s, sim_program, out);
   if (!o.quiet) std::fprintf(stderr, "dservo run: %s, %s, bus %s (%s)\n", s.name.c_str(), mode.c_str(), bus.spec.c_str(), bus.reason.c_str());
 
   // The planned model-based feedforward, one table per joint (at run time no joint reads
@@ -203,12 +210,20 @@ RunResult run_scenario(const RunOptions& o) {
     fs::remove(out / fmt::format("fw{}.csv", j.joint));
   }
 
-  install_stop_handler();
-  Processes p;
   RunResult result;
   result.out_dir = out.string();
   result.bus = bus.spec;
   result.mode = mode;
+  if (inproc) {
+    std::vector<double> q0;
+    for (int i = 0; i < model.dof(); ++i) q0.push_back(traj.joint(i, 0.0).q);
+    run_inproc(s, model, q0, configs, out);
+    collect_results(s, result);
+    result.outcome = judge(s, result);
+    return result;
+  }
+  install_stop_handler();
+  Processes p;
   const auto t0 = Clock::now();
   try {
     if (bus.loopback) {
@@ -365,6 +380,8 @@ Runner add_run_command(CLI::App& app) {
   c->add_option("scenario", o->scenario, "scenario file (host_sim/scenarios/*.yaml)")->required();
   c->add_option("--bus", o->bus, "bus: socketcan:IFACE or loopback:NAME (default: vcan0 if the kernel has it, else loopback)");
   c->add_option("--mode", o->mode, "lockstep or realtime (default: the scenario's)")->check(CLI::IsMember({"lockstep", "realtime"}));
+  c->add_option("--engine", o->engine, "processes: the bus, the simulator and one dservo-fw per joint (default); inproc: all of it in this one process (lockstep only)")
+      ->check(CLI::IsMember({"processes", "inproc"}));
   c->add_option("--out", o->out_dir, "folder for telemetry, logs and plot (default runs/NAME)");
   c->add_flag("--json", *json, "print the results as one JSON object");
   c->add_flag("--no-plot", *no_plot, "do not draw the plot");

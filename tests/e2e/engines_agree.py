@@ -1,0 +1,137 @@
+#!/usr/bin/env python3
+"""The two engines of `dservo run` give the same run, byte for byte.
+
+    engines_agree.py --dservo BUILD/tools/dservo/dservo --scenario SCENARIO.yaml --work DIR
+
+Runs the scenario with `--engine processes` (the bus broker, dservo-sim, one dservo-fw per
+joint) and with `--engine inproc` (all of it in one process), then compares:
+  - telemetry.csv, plant.csv and every fw<j>.csv byte for byte;
+  - candump.log from the first SYNC on, line for line, in the same order (the bus name, which
+    differs, replaced): both are on the bus's virtual time;
+  - the exit status and the table of `--json` (errors, voltages, faults, lag, end state).
+Before comparing it checks that the comparison itself notices a change: a copy of plant.csv
+with one character changed must differ. Exit 0 when everything agrees, 1 otherwise (one line
+per difference).
+"""
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+
+TABLE_KEYS = ("joint", "max_abs_error_rad", "rms_error_rad", "final_error_rad", "peak_voltage_V",
+              "missed_cycles", "late_commands", "frames_rejected", "faults", "emcy",
+              "ended_disabled", "final_drive_state")
+
+
+def run(dservo, scenario, engine, out):
+    if os.path.isdir(out):
+        shutil.rmtree(out)
+    p = subprocess.run([dservo, "run", scenario, "--engine", engine, "--out", out, "--json",
+                        "--no-plot", "--quiet"], capture_output=True, text=True, timeout=900)
+    try:
+        result = json.loads(p.stdout)
+    except json.JSONDecodeError:
+        result = None
+    return p.returncode, result, p.stderr
+
+
+def read(path):
+    with open(path, "rb") as f:
+        return f.read()
+
+
+def cycle_lines(path):
+    """The candump log from the first SYNC (id 080) on, the interface name taken out."""
+    lines = read(path).decode().splitlines()
+    for i, line in enumerate(lines):
+        if re.search(r" 080#", line):
+            return [re.sub(r"^(\(\S+\)) \S+ ", r"\1 BUS ", x) for x in lines[i:]]
+    return []
+
+
+def first_difference(a, b):
+    for i, (x, y) in enumerate(zip(a, b)):
+        if x != y:
+            return i
+    return min(len(a), len(b)) if len(a) != len(b) else -1
+
+
+def compare(dir_a, dir_b, problems):
+    names = ["telemetry.csv", "plant.csv"] + sorted(
+        f for f in os.listdir(dir_a) if re.fullmatch(r"fw\d+\.csv", f))
+    for name in names:
+        pa, pb = os.path.join(dir_a, name), os.path.join(dir_b, name)
+        if not os.path.exists(pb):
+            problems.append(f"{name}: missing from the inproc run")
+            continue
+        a, b = read(pa), read(pb)
+        if not a:
+            problems.append(f"{name}: empty in the processes run")
+        if a != b:
+            at = first_difference(a.splitlines(), b.splitlines())
+            problems.append(f"{name}: differs ({len(a)} vs {len(b)} bytes), first at line {at + 1}")
+    ca, cb = cycle_lines(os.path.join(dir_a, "candump.log")), cycle_lines(os.path.join(dir_b, "candump.log"))
+    if not ca:
+        problems.append("candump.log: no SYNC in the processes run")
+    if ca != cb:
+        at = first_difference(ca, cb)
+        problems.append(f"candump.log: differs from the first SYNC on ({len(ca)} vs {len(cb)} lines), "
+                        f"first at line {at + 1} of the cycles: {ca[at] if at < len(ca) else '-'} vs "
+                        f"{cb[at] if at < len(cb) else '-'}")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--dservo", required=True)
+    ap.add_argument("--scenario", required=True)
+    ap.add_argument("--work", required=True)
+    a = ap.parse_args()
+    os.makedirs(a.work, exist_ok=True)
+    dir_p, dir_i = os.path.join(a.work, "processes"), os.path.join(a.work, "inproc")
+    rc_p, res_p, err_p = run(a.dservo, a.scenario, "processes", dir_p)
+    rc_i, res_i, err_i = run(a.dservo, a.scenario, "inproc", dir_i)
+    problems = []
+    if res_p is None or res_i is None:
+        print(f"no JSON result: processes exit {rc_p}: {err_p[-500:]}\ninproc exit {rc_i}: {err_i[-500:]}")
+        return 1
+    if res_p.get("outcome", {}).get("process_failure"):
+        problems.append(f"the processes run failed: {res_p['outcome']}")
+    if rc_p != rc_i:
+        problems.append(f"exit status: processes {rc_p}, inproc {rc_i}")
+    for jp, ji in zip(res_p.get("joints", []), res_i.get("joints", [])):
+        for k in TABLE_KEYS:
+            if jp.get(k) != ji.get(k):
+                problems.append(f"joint {jp.get('joint')}: {k}: processes {jp.get(k)}, inproc {ji.get(k)}")
+    if len(res_p.get("joints", [])) != len(res_i.get("joints", [])):
+        problems.append("the tables have different joints")
+    compare(dir_p, dir_i, problems)
+
+    # The comparison must notice one changed character.
+    dir_x = os.path.join(a.work, "changed")
+    if os.path.isdir(dir_x):
+        shutil.rmtree(dir_x)
+    shutil.copytree(dir_i, dir_x)
+    plant = os.path.join(dir_x, "plant.csv")
+    data = bytearray(read(plant))
+    at = data.rfind(b"\n", 0, len(data) - 1) + 3  # a character of the last row
+    data[at] = ord("7") if data[at] != ord("7") else ord("8")
+    with open(plant, "wb") as f:
+        f.write(data)
+    check = []
+    compare(dir_p, dir_x, check)
+    if not any(c.startswith("plant.csv") for c in check):
+        problems.append("the comparison did not notice a changed plant.csv")
+
+    for p in problems:
+        print(p)
+    if not problems:
+        print(f"{os.path.basename(a.scenario)}: the engines agree (exit {rc_p}; telemetry.csv, plant.csv, "
+              f"fw*.csv byte for byte, candump.log from the first SYNC line for line)")
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
