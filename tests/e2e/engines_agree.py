@@ -44,12 +44,26 @@ def read(path):
 
 
 def cycle_lines(path):
-    """The candump log from the first SYNC (id 080) on, the interface name taken out."""
-    lines = read(path).decode().splitlines()
-    for i, line in enumerate(lines):
-        if re.search(r" 080#", line):
-            return [re.sub(r"^(\(\S+\)) \S+ ", r"\1 BUS ", x) for x in lines[i:]]
-    return []
+    """The candump log from the first SYNC (id 080) on, the interface name taken out. In the
+    first cycle a controller's heartbeat (0x741..0x77F) counts once, where it is last: before
+    the first SYNC each controller announces itself every 100 ms of the wall clock, and with
+    processes an announcement sent before the controller saw the SYNC may reach the bus after
+    it. Every later line counts, in its order."""
+    lines = [re.sub(r"^(\(\S+\)) \S+ ", r"\1 BUS ", x) for x in read(path).decode().splitlines()]
+    first = next((i for i, x in enumerate(lines) if " 080#" in x), None)
+    if first is None:
+        return []
+    lines = lines[first:]
+    t0 = lines[0].split()[0]
+    cycle0 = [x for x in lines if x.split()[0] == t0]
+    rest = lines[len(cycle0):]
+
+    def controller_heartbeat(x):
+        frame = x.split()[2]
+        return 0x741 <= int(frame.split("#")[0], 16) <= 0x77F
+
+    kept = [x for i, x in enumerate(cycle0) if not (controller_heartbeat(x) and x in cycle0[i + 1:])]
+    return kept + rest
 
 
 def first_difference(a, b):
