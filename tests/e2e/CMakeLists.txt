@@ -21,14 +21,21 @@ target_compile_definitions(no_false_trip_tests PRIVATE DSERVO_TOOL="$<TARGET_FIL
 target_include_directories(no_false_trip_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
 add_dependencies(no_false_trip_tests dservo)
 
-# `dservo run --engine inproc` against the process engine, every shipped scenario: the same
-# telemetry, plant and firmware CSVs byte for byte, the same bus log from the first SYNC.
+# `dservo run --engine inproc` against the process engine, every shipped scenario and every
+# fault scenario of the fault tier (the simulator's injections): the same telemetry, plant and
+# firmware CSVs byte for byte, the same bus log from the first SYNC. A scenario the in-process
+# engine refuses (bus faults) is reported as skipped.
 file(GLOB _engine_scenarios ${PROJECT_SOURCE_DIR}/host_sim/scenarios/*.yaml)
-foreach(path ${_engine_scenarios})
+file(GLOB _engine_fault_scenarios ${PROJECT_SOURCE_DIR}/tests/faults/scenarios/*.yaml)
+foreach(path ${_engine_scenarios} ${_engine_fault_scenarios})
   get_filename_component(scen ${path} NAME_WE)
-  add_test(NAME EnginesAgreeBitForBit.${scen}
+  set(name EnginesAgreeBitForBit.${scen})
+  if(path IN_LIST _engine_fault_scenarios)
+    set(name EnginesAgreeBitForBit.faults.${scen})
+  endif()
+  add_test(NAME ${name}
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/engines_agree.py
                    --dservo $<TARGET_FILE:dservo> --scenario ${path}
-                   --work ${CMAKE_CURRENT_BINARY_DIR}/engines/${scen})
-  set_tests_properties(EnginesAgreeBitForBit.${scen} PROPERTIES LABELS integration TIMEOUT 900)
+                   --work ${CMAKE_CURRENT_BINARY_DIR}/engines/${name})
+  set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT 900 SKIP_RETURN_CODE 77)
 endforeach()

@@ -11,7 +11,7 @@ joint) and with `--engine inproc` (all of it in one process), then compares:
   - the exit status and the table of `--json` (errors, voltages, faults, lag, end state).
 Before comparing it checks that the comparison itself notices a change: a copy of plant.csv
 with one character changed must differ. Exit 0 when everything agrees, 1 otherwise (one line
-per difference).
+per difference), 77 (skipped, with the reason) for a scenario the in-process engine refuses.
 """
 import argparse
 import json
@@ -21,6 +21,7 @@ import shutil
 import subprocess
 import sys
 
+SKIPPED = 77  # the CTest SKIP_RETURN_CODE
 TABLE_KEYS = ("joint", "max_abs_error_rad", "rms_error_rad", "final_error_rad", "peak_voltage_V",
               "missed_cycles", "late_commands", "frames_rejected", "faults", "emcy",
               "ended_disabled", "final_drive_state")
@@ -105,8 +106,12 @@ def main():
     a = ap.parse_args()
     os.makedirs(a.work, exist_ok=True)
     dir_p, dir_i = os.path.join(a.work, "processes"), os.path.join(a.work, "inproc")
-    rc_p, res_p, err_p = run(a.dservo, a.scenario, "processes", dir_p)
     rc_i, res_i, err_i = run(a.dservo, a.scenario, "inproc", dir_i)
+    if rc_i == 2 and "in-process engine" in err_i:
+        # A scenario the in-process engine refuses (bus faults, realtime): reported as skipped.
+        print(f"skipped: {err_i.strip()}")
+        return SKIPPED
+    rc_p, res_p, err_p = run(a.dservo, a.scenario, "processes", dir_p)
     problems = []
     if res_p is None or res_i is None:
         print(f"no JSON result: processes exit {rc_p}: {err_p[-500:]}\ninproc exit {rc_i}: {err_i[-500:]}")

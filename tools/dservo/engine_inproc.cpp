@@ -16,7 +16,8 @@
 // What the processes wait for on the wall clock (a controller's heartbeat before the first
 // SYNC, a cycle's commands, a joint's feedback) is here the end of the traffic: when no node
 // has anything more to send, whatever is awaited will not come, and the step goes on as it
-// does when the wait runs out.
+// does when the wait runs out: first a joint waiting for its feedback, then the simulator
+// waiting for a cycle's commands.
 #include "engine_inproc.hpp"
 
 #include <chrono>
@@ -148,8 +149,12 @@ class Firmware {
  public:
   virtual ~Firmware() = default;
   virtual void start() = 0;
-  // The frames of one wave, then the step if a new SYNC was among them.
+  // The frames of one wave, then the step if a new SYNC was among them and the joint has its
+  // feedback (or expects none); else it waits for the feedback (waiting()).
   virtual void receive(const std::vector<Delivery>& frames) = 0;
+  virtual bool waiting() const = 0;
+  // The wait for the feedback runs out (nothing else is going on): the step without it.
+  virtual void wait_expired() = 0;
   // The orderly stop (dservo-fw on SIGTERM), its summary and telemetry written.
   virtual void stop_and_write(const std::string& summary_path) = 0;
 };
@@ -170,14 +175,26 @@ class FirmwareOf final : public Firmware {
 
   void start() override { port_.start(); }
 
+  // As LockstepRunner::run: after a new SYNC every frame already there is the cycle's; without
+  // the drive's TPDO1 of the cycle among them the joint waits for it (a newer SYNC meanwhile
+  // is the cycle it answers).
   void receive(const std::vector<Delivery>& frames) override {
-    bool step = false;
+    const uint8_t drive = cfg_.joint.drive_node_id;
     for (const Delivery& d : frames) {
       protocol::Frame f;
       if (!port_.to_protocol(d.h, f)) continue;
-      step |= runner_.on_frame(f);
+      if (runner_.on_frame(f)) {
+        pending_ = true;
+        fed_ = false;
+      } else if (pending_ && buslink::is_cycle_feedback(f, drive)) {
+        fed_ = true;
+      }
     }
-    if (step) runner_.finish_cycle(ctl_);
+    if (pending_ && (fed_ || !joint_.expects_feedback())) step();
+  }
+  bool waiting() const override { return pending_; }
+  void wait_expired() override {
+    if (pending_) step();
   }
 
   void stop_and_write(const std::string& summary_path) override {
@@ -199,6 +216,10 @@ class FirmwareOf final : public Firmware {
   }
 
  private:
+  void step() {
+    runner_.finish_cycle(ctl_);
+    pending_ = false;
+  }
   static app::LockstepConfig lockstep_config(const app::AppConfig& c) {
     app::LockstepConfig lc;
     lc.feedback_wait_ms = c.lockstep_feedback_wait_ms;
@@ -214,6 +235,8 @@ class FirmwareOf final : public Firmware {
   app::JointPort<S> port_;
   app::LockstepRunner<S> runner_;
   app::RunControl ctl_{};  // nothing stops it early, no fault reset from outside
+  bool pending_ = false;   // a new SYNC came and the cycle is not stepped yet
+  bool fed_ = false;       // the drive's TPDO1 came after it
 };
 
 std::unique_ptr<Firmware> make_firmware(const std::string& config_path, InprocBus& bus, std::size_t node,
@@ -429,8 +452,22 @@ void run_inproc(const Scenario& s, const sim::ArmModel& model, const std::vector
     }
     in.clear();
   };
+  // A joint waiting for its feedback gives up once nobody has anything more to send (its
+  // wall-clock wait runs out while the others are idle), and steps. True if one did.
+  auto expire_waits = [&] {
+    bool any = false;
+    for (auto& fw : fws) {
+      if (!fw->waiting()) continue;
+      fw->wait_expired();
+      any = true;
+    }
+    return any;
+  };
   auto settle = [&](bool acting) {
-    while (bus.pending()) wave(acting);
+    for (;;) {
+      while (bus.pending()) wave(acting);
+      if (!expire_waits()) return;
+    }
   };
 
   // Start-up: the drives boot, the controllers start (and answer), the drives announce
@@ -458,6 +495,7 @@ void run_inproc(const Scenario& s, const sim::ArmModel& model, const std::vector
       wave(true);
       continue;
     }
+    if (expire_waits()) continue;
     // Nobody has anything more to send and the cycle is not complete: its deadline.
     sim.finish_cycle();
     in_cycle = false;
