@@ -98,6 +98,30 @@ def compare(dir_a, dir_b, problems):
                         f"{cb[at] if at < len(cb) else '-'}")
 
 
+def lag_counters(d):
+    """What a wall-clock wait leaves in the summaries: cycles the simulator closed at its
+    deadline, SYNCs a firmware skipped, steps a firmware took without new feedback."""
+    out = {}
+    try:
+        sim = json.loads(read(os.path.join(d, "sim-summary.json")))
+        for j in sim.get("joints", []):
+            out[f"joint {j.get('joint')} missed_cycles"] = j.get("missed_cycles")
+        for f in sorted(os.listdir(d)):
+            if re.fullmatch(r"fw\d+-summary\.json", f):
+                fw = json.loads(read(os.path.join(d, f)))
+                out[f"{f} deadline_misses"] = fw.get("deadline_misses")
+                out[f"{f} feedback.no_new_data"] = fw.get("feedback", {}).get("no_new_data")
+    except (OSError, ValueError):
+        out["summaries"] = "unreadable"
+    return out
+
+
+def waited_on_the_wall_clock(dir_p, dir_i):
+    """The lag counters in which the processes run differs from the in-process one ("" none)."""
+    a, b = lag_counters(dir_p), lag_counters(dir_i)
+    return ", ".join(f"{k}: {a.get(k)} vs {b.get(k)}" for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--dservo", required=True)
@@ -112,6 +136,14 @@ def main():
         print(f"skipped: {err_i.strip()}")
         return SKIPPED
     rc_p, res_p, err_p = run(a.dservo, a.scenario, "processes", dir_p)
+    # A process run on a machine too loaded to schedule its processes within the lockstep's
+    # wall-clock waits (the simulator's cycle deadline, a firmware's feedback wait) depends on
+    # the load: run it again (up to twice more), saying so, when its lag counters say it hit one.
+    for attempt in (2, 3):
+        if not waited_on_the_wall_clock(dir_p, dir_i):
+            break
+        print(f"the processes run hit a wall-clock wait ({waited_on_the_wall_clock(dir_p, dir_i)}): run {attempt}")
+        rc_p, res_p, err_p = run(a.dservo, a.scenario, "processes", dir_p)
     problems = []
     if res_p is None or res_i is None:
         print(f"no JSON result: processes exit {rc_p}: {err_p[-500:]}\ninproc exit {rc_i}: {err_i[-500:]}")
