@@ -18,4 +18,7 @@ if(TARGET dservo_fw_runtime)
   dservo_add_test(dservo_fw_runner_loss_tests unit
     SOURCES runner_loss_test.cpp
     LIBS dservo_fw_runtime dservo_buslink_hal dservo_hal)
+  dservo_add_test(dservo_fw_telemetry_tests unit
+    SOURCES telemetry_writer_test.cpp
+    LIBS dservo_fw_runtime)
 endif()
