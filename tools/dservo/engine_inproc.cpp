@@ -41,6 +41,7 @@
 #include "dservo/protocol/bus_load.hpp"
 #include "dservo/sim/run_outputs.hpp"
 #include "dservo/sim/sim_core.hpp"
+#include "process.hpp"
 #include "recorder.hpp"
 
 namespace dservo::tools {
@@ -491,6 +492,10 @@ void run_inproc(const Scenario& s, const sim::ArmModel& model, const std::vector
   if (cycles > 0) begin_cycle();
   end_cycles_while_complete();
   while (in_cycle) {
+    if (stop_requested()) {
+      sim.summary().interrupted = true;  // the interrupted cycle is not advanced, as with processes
+      break;
+    }
     if (bus.pending()) {
       wave(true);
       continue;

@@ -22,7 +22,9 @@ namespace dservo::tools {
 // broker's bus faults.
 std::string inproc_refusal(const Scenario& s, const std::string& mode);
 
-// Runs `s` to its end in this thread. `fw_configs[i]` is the firmware configuration of
+// Runs `s` to its end in this thread, or until SIGINT/SIGTERM (install_stop_handler(): then
+// the files are written up to the last whole cycle and the simulator's summary says
+// `interrupted`). `fw_configs[i]` is the firmware configuration of
 // s.joints[i] (as dservo-fw reads it); `initial_q_rad` every joint's start angle. Files go
 // into `out`. Throws std::runtime_error for what cannot be set up (a configuration the firmware
 // refuses, a file that cannot be written).

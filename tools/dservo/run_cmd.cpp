@@ -217,7 +217,15 @@ RunResult run_scenario(const RunOptions& o) {
   if (inproc) {
     std::vector<double> q0;
     for (int i = 0; i < model.dof(); ++i) q0.push_back(traj.joint(i, 0.0).q);
+    install_stop_handler();
+    const auto t_start = Clock::now();
     run_inproc(s, model, q0, configs, out);
+    if (stop_requested()) {
+      result.failure.failed = true;
+      result.failure.who = "dservo run";
+      result.failure.how = "was interrupted (SIGINT or SIGTERM)";
+      result.failure.at_s = std::chrono::duration<double>(Clock::now() - t_start).count();
+    }
     collect_results(s, result);
     result.outcome = judge(s, result);
     return result;
