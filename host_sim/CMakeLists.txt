@@ -41,7 +41,8 @@ target_link_libraries(dservo_sim_drive PUBLIC dservo_protocol dservo_buslink PRI
 
 # The simulator's cycle logic without I/O (SimCore: plant + drives + the bus contract), for the
 # bus process and for an in-process engine.
-add_library(dservo_sim_core STATIC drive/src/sim_core.cpp drive/src/sim_fault.cpp)
+add_library(dservo_sim_core STATIC drive/src/sim_core.cpp drive/src/sim_fault.cpp
+            drive/src/injected_frame.cpp)
 target_link_libraries(dservo_sim_core PUBLIC dservo_sim dservo_sim_drive PRIVATE dservo_warnings)
 
 # The bus process (`dservo-sim run`): SimCore over a hal bus, lockstep or real time, with its

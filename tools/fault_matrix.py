@@ -55,12 +55,17 @@ class Row:
     "plant-position": the injection is the first cycle the joint's TRUE speed / angle
     (plant.csv) is beyond `limit` (the limit the scenario gives its firmware).
     not_silent: the bus-fault bound (below). needs: what the row waits for.
+    names_joint: `dservo run` must name the joint among its problems. sdo_refused: the SDO
+    writes the joint's drive must have refused in motion (abort 0x08000022: sim-summary.json's
+    count and the answers in candump.log). true_error_vs_clean: bound on the joint's TRUE
+    tracking error (max |q_d - q| of telemetry.csv's q_d against plant.csv's q) as a ratio of
+    the clean run's (DEFAULT, run once by the matrix).
     """
 
     def __init__(self, name, what, kind, joint, expect_status, scenario=DEFAULT, target=None, at_cycle=0,
                  pause_s=0.0, cycle=None, fault_kinds=(), detect_max=None, excursion_max_rad=None,
                  ended_disabled=None, error_max_rad=None, lag_max=None, needs=None, bus_rule=None, not_silent=False, limit=None, drift_max_rad=None,
-                 early_ok=False):
+                 early_ok=False, names_joint=False, sdo_refused=None, true_error_vs_clean=None):
         self.name, self.what, self.kind, self.joint = name, what, kind, joint
         self.expect_status, self.scenario, self.target, self.at_cycle = expect_status, scenario, target, at_cycle
         self.pause_s, self.cycle, self.fault_kinds = pause_s, cycle, tuple(fault_kinds)
@@ -69,6 +74,7 @@ class Row:
         self.bus_rule, self.not_silent, self.limit = bus_rule, not_silent, limit
         self.drift_max_rad = drift_max_rad
         self.early_ok = early_ok
+        self.names_joint, self.sdo_refused, self.true_error_vs_clean = names_joint, sdo_refused, true_error_vs_clean
 
 
 def f(name):
@@ -135,6 +141,23 @@ ROWS = [
         scenario=f("drive-reset.yaml"), fault_kinds=("drive_reset", "drive_heartbeat"), cycle=800,
         detect_max=5, ended_disabled=True, drift_max_rad=3e-3,
         needs=None),
+    # A broadcast NMT reset node (000#8100) mid-move from another node resets every drive and
+    # every controller at once: each drive opens its power stage and engages its brake (the drive
+    # reset is an STO: no drive is left to decelerate along a ramp), each firmware sees its
+    # feedback stop within feedback_missing_cycles (5), brings its drive up again and holds where
+    # the joint came to rest, never rejoining the moving trajectory. Excursion: the joint coasts
+    # at its speed at the reset (<= 1.9 rad/s, the moves' peak) for the brake's 20 ms engage
+    # delay (<= 38 mrad), then the brake stops it within 40 ms (measured 31..36 ms on the three
+    # joints, 2026-12-15), at most 1.9 rad/s x 40 ms / 2 = 38 mrad more: 76 mrad. Drift once
+    # held <= 3 mrad (rejoining the trajectory would move it by hundreds of mrad).
+    *[Row(f"nmt-reset-all-joint{j}", f"a broadcast NMT reset node (000#8100) by another node in cycle 800; joint {j}", "scenario", j, 3,
+          scenario=f("nmt-reset-all.yaml"), fault_kinds=("feedback_missing", "drive_reset", "drive_heartbeat"), cycle=800,
+          detect_max=5, names_joint=True, excursion_max_rad=2 * 1.9 * 0.020, drift_max_rad=3e-3) for j in (1, 2, 3)],
+    # An SDO write of 0x2012 (the voltage resolution: 10x the commands) to joint 2's drive in
+    # Operation enabled mid-move: refused with 0x08000022, counted, and the motion unchanged.
+    Row("sdo-write-in-motion", "an SDO write of 0x2012 (1000 -> 100 uV per LSB) to joint 2's drive in cycle 800, mid-move", "scenario", 2, 0,
+        scenario=f("sdo-write-in-motion.yaml"), sdo_refused=1, true_error_vs_clean=1.01, lag_max=0,
+        error_max_rad=1.01 * 0.000449, ended_disabled=False),
     Row("payload-20kg", "a 20 kg payload at 1.0 s, beyond the arm's rating", "scenario", 3, 3,
         scenario=f("payload-20kg.yaml"), fault_kinds=("following_error", "saturation"), cycle=1000,
         detect_max=250, ended_disabled=True, drift_max_rad=3e-3,
@@ -147,7 +170,7 @@ def split_held(rows):
     NAME-held, the drift bound (what the brake holds)."""
     out = []
     for r in rows:
-        if r.drift_max_rad is None or r.needs or r.name.endswith("-stop"):
+        if r.drift_max_rad is None or r.needs or r.name.endswith("-stop") or r.name.startswith("nmt-reset-all"):
             out.append(r)
             continue
         held = copy.copy(r)
@@ -260,6 +283,65 @@ def last_command_cycle(out, joint):
     return last
 
 
+def true_tracking_error(out, joint):
+    """max |q_d(k) - q(k)| of `joint`: q_d from the firmware's telemetry.csv, q the TRUE angle
+    at the end of the same cycle (plant.csv)."""
+    q_d, err = {}, None
+    try:
+        with open(os.path.join(out, "telemetry.csv")) as fh:
+            for r in csv.DictReader(fh):
+                if int(r["joint"]) == joint:
+                    q_d[int(r["cycle"])] = float(r["q_d_rad"])
+    except (OSError, KeyError, ValueError):
+        return None
+    for c, q, _, _ in plant_rows(out).get(joint, []):
+        if c in q_d:
+            e = abs(q_d[c] - q)
+            err = e if err is None else max(err, e)
+    return err
+
+
+_clean = {}
+
+
+def clean_true_error(build, workdir, joint):
+    """The clean run's (DEFAULT, no fault) true tracking error of `joint`, run once."""
+    if "out" not in _clean:
+        out = os.path.join(workdir, "clean")
+        shutil.rmtree(out, ignore_errors=True)
+        dservo = os.path.join(build, "tools", "dservo", "dservo")
+        subprocess.run([dservo, "run", DEFAULT, "--no-plot", "--quiet", "--out", out],
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=600)
+        _clean["out"] = out
+    return true_tracking_error(_clean["out"], joint)
+
+
+def sdo_refusals(out, joint):
+    """The joint's drive's count of SDO writes refused in motion (sim-summary.json) and the
+    abort answers 0x08000022 on its SDO answer id in candump.log."""
+    count = None
+    try:
+        with open(os.path.join(out, "sim-summary.json")) as fh:
+            for j in json.load(fh).get("joints", []):
+                if j.get("joint") == joint:
+                    count = j.get("sdo_refused_in_motion")
+    except (OSError, ValueError):
+        pass
+    aborts = 0
+    want = "%03X#80" % (0x580 + joint)
+    try:
+        with open(os.path.join(out, "candump.log")) as fh:
+            for line in fh:
+                u = line.upper()
+                at = u.find(want)
+                # abort: 0x80, index, sub, then the code little-endian: 22 00 00 08
+                if at >= 0 and u[at + 12:at + 20] == "22000008":
+                    aborts += 1
+    except OSError:
+        pass
+    return count, aborts
+
+
 def run_row(row, build, workdir):
     out = os.path.join(workdir, row.name)
     shutil.rmtree(out, ignore_errors=True)
@@ -315,6 +397,9 @@ def run_row(row, build, workdir):
     # Every process the run started: the simulator and the firmware name `out`, the broker
     # names the bus after dservo run's pid.
     res["orphans"] = len(set(pids_of(["dservo", out]) + pids_of(["dservo-canbus", f"dservo-{proc.pid} "])))
+    if row.true_error_vs_clean is not None:
+        res["true_error_rad"] = true_tracking_error(out, row.joint)
+        res["clean_true_error_rad"] = clean_true_error(build, workdir, row.joint)
     try:
         res["json"] = json.loads(stdout[stdout.index("{"):])
     except ValueError:
@@ -329,6 +414,8 @@ def measure(row, res):
     res["joint"] = joint
     faults = [x for x in joint.get("faults", []) if not x.get("after_run")]
     res["faults"] = faults
+    if row.sdo_refused is not None:
+        res["sdo_refused"], res["sdo_aborts"] = sdo_refusals(out, row.joint)
     res["lag"] = (joint.get("late_commands", 0) or 0) + max(joint.get("missed_cycles", 0) or 0,
                                                             joint.get("joint_missed_cycles", 0) or 0)
     rows = plant_rows(out).get(row.joint, [])
@@ -419,6 +506,14 @@ def check(row, res):
         e = res["joint"].get("max_abs_error_rad")
         if e is None or e > row.error_max_rad:
             bad.append(f"max |e| {e} rad > {row.error_max_rad:.6g} rad")
+    if row.names_joint and not any(p.startswith(f"joint {row.joint}:") for p in res["json"].get("outcome", {}).get("problems", [])):
+        bad.append(f"dservo run did not name joint {row.joint} among its problems")
+    if row.sdo_refused is not None and (res["sdo_refused"] != row.sdo_refused or res["sdo_aborts"] != row.sdo_refused):
+        bad.append(f"SDO writes refused in motion: counted {res['sdo_refused']}, 0x08000022 answers {res['sdo_aborts']} (expected {row.sdo_refused})")
+    if row.true_error_vs_clean is not None:
+        e, e0 = res.get("true_error_rad"), res.get("clean_true_error_rad")
+        if e is None or e0 is None or e > row.true_error_vs_clean * e0:
+            bad.append(f"true tracking error {e} rad, the clean run's {e0} rad (bound {row.true_error_vs_clean}x)")
     if row.lag_max is not None and res["lag"] > row.lag_max:
         bad.append(f"lag {res['lag']} cycles > {row.lag_max}")
     res["problems"] = bad
@@ -436,6 +531,11 @@ def table(results):
             det = f"{r['detect_cycles']} cycles (fault at {r['fault_cycle']})" if r["detect_cycles"] is not None else (
                 f"fault at {r['fault_cycle']}" if r["fault_cycle"] is not None else "none")
         kinds = ", ".join(f"{x['kind']}@{x['first_cycle']}" for x in r["faults"]) or "no fault"
+        if row.sdo_refused is not None:
+            kinds += f", {r['sdo_refused']} SDO write refused (0x08000022 answers: {r['sdo_aborts']})"
+        if row.true_error_vs_clean is not None and r.get("true_error_rad") is not None and r.get("clean_true_error_rad"):
+            kinds += (f", true max |e| {r['true_error_rad'] * 1e3:.4f} mrad vs the clean run's "
+                      f"{r['clean_true_error_rad'] * 1e3:.4f} mrad")
         end = "disabled" if r["joint"].get("ended_disabled") else ("enabled" if r["joint"] else "?")
         exc = f"{r['excursion_rad'] * 1e3:.2f} mrad" if r["excursion_rad"] is not None else "-"
         drift = f"{r['drift_rad'] * 1e3:.2f} mrad" if r["drift_rad"] is not None else "-"

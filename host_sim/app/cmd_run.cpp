@@ -14,7 +14,9 @@
 #include "commands.hpp"
 #include "dservo/hal/bus_factory.h"
 #include "dservo/sim/bus_run.hpp"
+#include "dservo/sim/injected_frame.hpp"
 #include "dservo/sim/model.hpp"
+#include "dservo/sim/router.hpp"
 #include "dservo/sim/run_outputs.hpp"
 #include "dservo/sim/sim_fault.hpp"
 
@@ -37,6 +39,7 @@ struct RunArgs {
   int hold_stale_cycles = 1;
   int rpdo_timeout_cycles = 20;
   std::vector<std::string> faults;  // --inject-fault, repeatable
+  std::vector<std::string> frames;  // --inject-frame, repeatable
 };
 
 void check_range(const char* flag, double v, double lo, double hi, const char* unit) {
@@ -169,6 +172,22 @@ int run(const RunArgs& a) {
     }
     c.faults.push_back(f);
   }
+  const std::uint64_t cycles = static_cast<std::uint64_t>(std::llround(c.duration_s / c.period_s));
+  for (const std::string& text : a.frames) {
+    InjectedFrame f;
+    std::string why;
+    if (!parse_injected_frame(text, f, why)) throw UsageError("--inject-frame " + why);
+    if (f.cycle >= cycles) {
+      throw UsageError(fmt::format("--inject-frame '{}': cycle {} is not a cycle of the run (0..{})",
+                                   text, f.cycle, cycles - 1));
+    }
+    if (Router(c.joints).is_own(f.frame.id)) {
+      throw UsageError(fmt::format(
+          "--inject-frame '{}': 0x{:03X} is an identifier the simulator sends itself (SYNC, or a "
+          "drive's EMCY, TPDO, SDO answer or heartbeat)", text, f.frame.id));
+    }
+    c.injected_frames.push_back(f);
+  }
   c.telemetry_path = a.telemetry;
   c.summary_path = a.summary;
   c.candump_path = a.candump;
@@ -228,6 +247,9 @@ Runner add_run_command(CLI::App& app) {
                   "frozen_encoder:joint=J,cycle=C,cycles=N | jump_encoder:joint=J,cycle=C,rad=X | "
                   "stall:joint=J,cycle=C | drive_fault:joint=J,cycle=C,code=E | "
                   "drive_reset:joint=J,cycle=C");
+  sub->add_option("--inject-frame", a->frames,
+                  "A frame another node sends, put on the bus at a SYNC cycle (repeatable): "
+                  "CYCLE:ID#DATA in hex, e.g. 800:000#8100 (NMT reset of every node)");
   return [a]() { return run(*a); };
 }
 

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "dservo/sim/injected_frame.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -24,6 +26,8 @@ using dservo::sim::SimCore;
 using dservo::sim::SimCoreConfig;
 using dservo::sim::SimFault;
 using dservo::sim::SimFaultKind;
+using dservo::sim::InjectedFrame;
+using dservo::sim::parse_injected_frame;
 
 TEST(ParseSimFault, ReadsEachKind) {
   SimFault f;
@@ -229,6 +233,128 @@ TEST(SimFaults, DriveResetBootsTheDriveAgain) {
 
 TEST(SimFaults, AFaultOnAJointThatIsNotDrivenIsRefused) {
   EXPECT_THROW(SimCore core(joint1({"stall:joint=2,cycle=1"})), std::invalid_argument);
+}
+
+// --- Frames another node sends, injected at a cycle (injected_frame.hpp) ---------------------
+
+TEST(ParseInjectedFrame, ReadsCycleIdAndData) {
+  InjectedFrame f;
+  std::string why;
+  ASSERT_TRUE(parse_injected_frame("800:000#8100", f, why)) << why;
+  EXPECT_EQ(f.cycle, 800u);
+  EXPECT_EQ(f.frame.id, 0x000u);
+  ASSERT_EQ(f.frame.len, 2u);
+  EXPECT_EQ(f.frame.data[0], 0x81u);
+  EXPECT_EQ(f.frame.data[1], 0x00u);
+  ASSERT_TRUE(parse_injected_frame("5:602#2312200064000000", f, why)) << why;
+  EXPECT_EQ(f.frame.id, 0x602u);
+  ASSERT_EQ(f.frame.len, 8u);
+  EXPECT_EQ(f.frame.data[1], 0x12u);
+  EXPECT_EQ(f.frame.data[4], 0x64u);
+  EXPECT_EQ(dservo::sim::describe(f), "5:602#2312200064000000");
+  ASSERT_TRUE(parse_injected_frame("0:7f#", f, why)) << why;
+  EXPECT_EQ(f.frame.id, 0x7Fu);
+  EXPECT_EQ(f.frame.len, 0u);
+}
+
+TEST(ParseInjectedFrame, RefusesEachBadPartByName) {
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"800:000", "must be CYCLE:ID#DATA"},
+      {"000#8100", "must be CYCLE:ID#DATA"},
+      {"x:000#81", "cycle = 'x' must be an integer in [0, 1e9]"},
+      {"-1:000#81", "cycle = '-1'"},
+      {"2000000000:000#81", "cycle = '2000000000'"},
+      {"800:800#81", "id = '800' must be a standard id"},
+      {"800:0000#81", "id = '0000'"},
+      {"800:#81", "id = ''"},
+      {"800:0g0#81", "id = '0g0'"},
+      {"800:000#8", "data = '8' must be 0 to 8 bytes"},
+      {"800:000#zz", "data = 'zz'"},
+      {"800:000#000102030405060708", "data = '000102030405060708'"},
+  };
+  for (const auto& [text, message] : bad) {
+    InjectedFrame f;
+    std::string why;
+    EXPECT_FALSE(parse_injected_frame(text, f, why)) << text;
+    EXPECT_NE(why.find(message), std::string::npos) << text << ": " << why;
+  }
+}
+
+SimCoreConfig joint1_frames(const std::vector<std::string>& frames) {
+  SimCoreConfig c = joint1({});
+  for (const std::string& t : frames) {
+    InjectedFrame f;
+    std::string why;
+    EXPECT_TRUE(parse_injected_frame(t, f, why)) << why;
+    c.injected_frames.push_back(f);
+  }
+  return c;
+}
+
+// The frame goes out in its cycle after the SYNC burst; the drive receives it as every node
+// does: a broadcast NMT reset node resets it (boot-up, Pre-operational: no PDOs, the power
+// stage off).
+TEST(InjectedFrames, ABroadcastNmtResetInItsCycleResetsTheDrive) {
+  SimCore clean_core(joint1({}));
+  const FaultRun clean = run(clean_core, kCycles, kVolts);
+  SimCore core(joint1_frames({"30:000#8100"}));
+  const FaultRun r = run(core, kCycles, kVolts);
+  for (int k = 0; k < 30; ++k) {
+    EXPECT_EQ(r.q_rad[static_cast<std::size_t>(k)], clean.q_rad[static_cast<std::size_t>(k)]) << k;
+  }
+  const std::vector<dp::Frame>& b = r.begin_frames[30];
+  std::size_t sync_at = b.size(), nmt_at = b.size(), boot_at = b.size();
+  for (std::size_t i = 0; i < b.size(); ++i) {
+    if (b[i].id == dp::kSyncCobId && sync_at == b.size()) sync_at = i;
+    if (b[i].id == 0x000 && b[i].len == 2 && b[i].data[0] == 0x81 && b[i].data[1] == 0) nmt_at = i;
+    if (b[i].id == 0x701 && b[i].len == 1 && b[i].data[0] == 0) boot_at = i;
+  }
+  ASSERT_LT(nmt_at, b.size()) << "the injected frame is on the bus in cycle 30";
+  EXPECT_LT(sync_at, nmt_at) << "after the SYNC";
+  EXPECT_LT(nmt_at, boot_at) << "the drive's boot-up answers it";
+  for (std::size_t k = 0; k < r.begin_frames.size(); ++k) {
+    if (k == 30) continue;
+    for (const dp::Frame& f : r.begin_frames[k]) EXPECT_NE(f.id, 0x000u) << "only in cycle 30, cycle " << k;
+  }
+  EXPECT_EQ(clean.state[59], static_cast<int>(c4::State::kOperationEnabled));
+  EXPECT_EQ(r.state[29], static_cast<int>(c4::State::kOperationEnabled));
+  EXPECT_EQ(r.state[30], static_cast<int>(c4::State::kSwitchOnDisabled));
+  EXPECT_EQ(r.v_c_V[30], 0.0);
+  EXPECT_EQ(core.drive(0).nmt_state(), dp::nmt::NodeState::kPreOperational);
+}
+
+// An SDO write of the voltage resolution (0x2012: 1000 -> 100 uV per LSB, the commands 10x)
+// in Operation enabled is refused with 0x08000022 and counted, and the plant moves exactly as
+// without it; the same write before the drive is enabled is taken (and rescales the commands).
+TEST(InjectedFrames, AnSdoWriteInMotionIsRefusedAndChangesNothing) {
+  SimCore clean_core(joint1({}));
+  const FaultRun clean = run(clean_core, kCycles, kVolts);
+  SimCore core(joint1_frames({"30:601#2312200064000000"}));
+  const FaultRun r = run(core, kCycles, kVolts);
+  ASSERT_EQ(r.state[29], static_cast<int>(c4::State::kOperationEnabled));
+  bool abort_seen = false;
+  for (const dp::Frame& f : r.begin_frames[30]) {
+    dp::sdo::Message m;
+    if (dp::sdo::decode_response(1, f, m) == dp::sdo::DecodeStatus::kOk) {
+      abort_seen |= m.kind == dp::sdo::Kind::kAbort && m.data == dp::sdo::abort_code::kDeviceState &&
+                   m.index == 0x2012;
+    }
+  }
+  EXPECT_TRUE(abort_seen) << "abort 0x08000022 for 0x2012 in cycle 30";
+  EXPECT_EQ(core.drive(0).counters().sdo_refused_in_motion, 1u);
+  EXPECT_EQ(r.q_rad, clean.q_rad);
+
+  SimCore early(joint1_frames({"0:601#2312200064000000"}));
+  const FaultRun e = run(early, kCycles, kVolts);
+  EXPECT_EQ(early.drive(0).counters().sdo_refused_in_motion, 0u);
+  EXPECT_NE(e.q_rad[kCycles - 1], clean.q_rad[kCycles - 1]) << "at standstill the write is taken";
+}
+
+TEST(InjectedFrames, AnIdentifierTheSimulatorSendsItselfIsRefused) {
+  EXPECT_THROW(SimCore core(joint1_frames({"3:080#"})), std::invalid_argument);       // SYNC
+  EXPECT_THROW(SimCore core(joint1_frames({"3:181#0000"})), std::invalid_argument);   // TPDO1
+  EXPECT_THROW(SimCore core(joint1_frames({"3:581#00"})), std::invalid_argument);     // SDO answer
+  EXPECT_NO_THROW(SimCore core(joint1_frames({"3:182#0000"})));  // not a drive of this run
 }
 
 }  // namespace

@@ -170,6 +170,44 @@ TEST(ScenarioReader, BusFaultsBecomeTheBrokersRules) {
   EXPECT_NE(e.find("bus_faults[0]: delay needs us or ms"), std::string::npos) << e;
 }
 
+// Frames another node sends (inject_frames:) become the simulator's --inject-frame options;
+// every part is checked where it is read.
+TEST(ScenarioReader, InjectedFramesBecomeTheSimulatorsOptions) {
+  const Scenario s = parse_scenario(std::string(kGood) + "inject_frames:\n  - {cycle: 800, id: 0x000, data: [0x81, 0x00]}\n"
+                                                         "  - {cycle: 3, id: 0x601, data: [0x23, 0x12, 0x20, 0, 100, 0, 0, 0]}\n", kFile);
+  ASSERT_EQ(s.sim_faults.size(), 2u);
+  EXPECT_EQ(s.sim_faults[0].option, "--inject-frame");
+  EXPECT_EQ(s.sim_faults[0].value, "800:000#8100");
+  EXPECT_EQ(s.sim_faults[0].line, 11);
+  EXPECT_EQ(s.sim_faults[1].value, "3:601#2312200064000000");
+  const auto refusal = [](const std::string& entry) {
+    return error_of(std::string(kGood) + "inject_frames:\n  - " + entry + "\n");
+  };
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"{cycle: 1000, id: 0, data: [0x81, 0]}", ":11: inject_frames[0].cycle: = 1000: allowed [0, 999] (a cycle of this run"},
+      {"{cycle: -1, id: 0, data: [0x81, 0]}", ":11: inject_frames[0].cycle: = -1: allowed [0, 999]"},
+      {"{cycle: 2.5, id: 0, data: [0x81, 0]}", ":11: inject_frames[0].cycle: = 2.5: must be a whole number"},
+      {"{cycle: 5, id: 0x800, data: [0x81, 0]}", ":11: inject_frames[0].id: = 2048: allowed [0, 2047]"},
+      {"{cycle: 5, id: 0x080, data: []}", ":11: inject_frames[0].id: = 0x080: the simulator sends this identifier itself"},
+      {"{cycle: 5, id: 0x181, data: [0]}", ":11: inject_frames[0].id: = 0x181: the simulator sends this identifier itself"},
+      {"{cycle: 5, id: 0x581, data: [0]}", ":11: inject_frames[0].id: = 0x581: the simulator sends"},
+      {"{cycle: 5, id: 0}", ":11: inject_frames[0].data: required: a list of 0 to 8 bytes"},
+      {"{cycle: 5, id: 0, data: 0x81}", ":11: inject_frames[0].data: must be a list of 0 to 8 bytes"},
+      {"{cycle: 5, id: 0, data: [0, 1, 2, 3, 4, 5, 6, 7, 8]}", ":11: inject_frames[0].data: must be a list of 0 to 8 bytes"},
+      {"{cycle: 5, id: 0, data: [0x81, 256]}", ":11: inject_frames[0].data[1]: = 256: allowed [0, 255]"},
+      {"{cycle: 5, id: 0, data: [0x81, 1.5]}", ":11: inject_frames[0].data[1]: = 1.5: must be a whole number"},
+      {"{cycle: 5, id: 0, data: [0x81, x]}", ":11: inject_frames[0].data[1]: 'x' must be a number"},
+      {"{cycle: 5, id: 0, data: [], when: 3}", ":11: inject_frames[0].when: unknown key (allowed: cycle, data, id)"},
+      {"{id: 0, data: []}", ":11: inject_frames[0].cycle: required"},
+  };
+  for (const auto& [entry, message] : bad) {
+    const std::string e = refusal(entry);
+    EXPECT_NE(e.find(kFile + message), std::string::npos) << entry << ": " << e;
+  }
+  EXPECT_NE(error_of(std::string(kGood) + "inject_frames: {cycle: 5, id: 0, data: []}\n").find(kFile + ":10: inject_frames: must be a list"),
+            std::string::npos);
+}
+
 TEST(ScenarioReader, ExpectNamesJointKindAndWindow) {
   const Scenario s = parse_scenario(std::string(kGood) + "expect:\n  faults: [{joint: 1, kind: [following_error, saturation], cycle: [100, 160]}]\n"
                                                          "  missed_cycles_max: 3\n", kFile);

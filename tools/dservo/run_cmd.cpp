@@ -87,7 +87,7 @@ std::vector<std::string> injection_args(const Scenario& s, const std::string& si
       found |= end == help.size() || !(std::isalnum(static_cast<unsigned char>(help[end])) || help[end] == '-' || help[end] == '_');
     }
     if (!found) {
-      throw ScenarioError(fmt::format("{}:{}: faults.{}: this build's dservo-sim run has no {} option ({})", s.file, f.line, f.key,
+      throw ScenarioError(fmt::format("{}:{}: {}: this build's dservo-sim run has no {} option ({})", s.file, f.line, f.key == "inject_frames" ? f.key : "faults." + f.key,
                                       f.option, sim));
     }
     args.push_back(f.option);

@@ -92,7 +92,7 @@ Scenario read_scenario(const Ctx& c, const YAML::Node& root) {
   if (kp.found) throw ScenarioError(fmt::format("{}:{}: {}: {}", path, kp.line, kp.field, kp.what));
   c.only(root, "", {"name", "model", "period_s", "duration_s", "mode", "bus_bitrate", "controller",
                     "joints", "payload_change", "initial_q_rad", "faults", "bus_faults", "bus_fault_seed",
-                    "expect", "cycle_deadline_ms"});
+                    "expect", "cycle_deadline_ms", "inject_frames"});
   Scenario s;
   s.file = path;
   s.dir = std::filesystem::path(path).parent_path().string();

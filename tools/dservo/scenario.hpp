@@ -57,7 +57,8 @@ struct JointSpec {
   LimitsSpec limits;
 };
 
-// A fault the simulator injects (scenario key `faults:`): one `dservo-sim run` option.
+// A fault the simulator injects (scenario key `faults:`, and `inject_frames:`, key
+// inject_frames, option --inject-frame): one `dservo-sim run` option.
 struct SimFaultSpec {
   std::string key;     // the scenario key, e.g. frozen_encoder
   std::string option;  // the dservo-sim run option it becomes, e.g. --frozen-encoder

@@ -1,4 +1,5 @@
-// The scenario keys of fault scenarios: the simulator's injections (`faults:`), the loopback
+// The scenario keys of fault scenarios: the simulator's injections (`faults:`, and frames it
+// puts on the bus for another node, `inject_frames:`), the loopback
 // bus's (`bus_faults:`, `bus_fault_seed:`), the outcome a scenario declares (`expect:`) and a
 // joint's narrowed limits (`joints[i].limits:`). Same rules as the rest of the reader: every
 // value checked where it is read, every refusal "FILE:LINE: FIELD: rule".
@@ -131,6 +132,43 @@ BusFaultSpec read_bus_fault(const Ctx& c, const YAML::Node& n, const std::string
   return BusFaultSpec{rule, line_of(n)};
 }
 
+// The identifiers the simulator sends itself: a copy from elsewhere would pass for its own.
+bool sent_by_simulator(unsigned long id, const Scenario& s) {
+  namespace dp = dservo::protocol;
+  if (id == dp::kSyncCobId) return true;
+  dp::CobIdParts p;
+  if (!dp::split_cob_id(static_cast<uint32_t>(id), p) || p.node_id < 1 || p.node_id > 6 || !s.drives(p.node_id)) return false;
+  return p.function == dp::FunctionCode::kEmcy || p.function == dp::FunctionCode::kTpdo1 ||
+         p.function == dp::FunctionCode::kTpdo2 || p.function == dp::FunctionCode::kSdoTx ||
+         p.function == dp::FunctionCode::kHeartbeat;
+}
+
+// One entry of `inject_frames`: {cycle, id, data}, a frame another node sends, which the
+// simulator puts on the bus at that SYNC cycle (`dservo-sim run --inject-frame CYCLE:ID#DATA`).
+SimFaultSpec read_injected_frame(const Ctx& c, const YAML::Node& n, const std::string& where, const Scenario& s) {
+  c.only(n, where, {"cycle", "id", "data"});
+  const double hi = static_cast<double>(s.cycles() - 1);
+  const double cycle = c.num(n, where, "cycle", 0, hi, std::nullopt, false,
+                             fmt::format("a cycle of this run: duration_s / period_s = {} cycles", s.cycles()));
+  if (cycle != std::floor(cycle)) c.fail(n["cycle"], where + ".cycle", fmt::format("= {}: must be a whole number", cycle));
+  const unsigned long id = whole(c, n, where, "id", 0, 0x7FF);
+  if (sent_by_simulator(id, s)) {
+    c.fail(n["id"], where + ".id",
+           fmt::format("= 0x{:03X}: the simulator sends this identifier itself (SYNC, or a drive's EMCY, TPDO, SDO answer or heartbeat)", id));
+  }
+  const YAML::Node d = n["data"];
+  if (!d) c.fail(n, where + ".data", "required: a list of 0 to 8 bytes, each in [0, 255] (e.g. [0x81, 0x00])");
+  if (!d.IsSequence() || d.size() > 8) c.fail(d, where + ".data", "must be a list of 0 to 8 bytes, each in [0, 255]");
+  std::string value = fmt::format("{}:{:03X}#", static_cast<long long>(cycle), id);
+  for (std::size_t i = 0; i < d.size(); ++i) {
+    const std::string field = fmt::format("{}.data[{}]", where, i);
+    const double b = c.value(d[i], field, 0, 255);
+    if (b != std::floor(b)) c.fail(d[i], field, fmt::format("= {}: must be a whole number", b));
+    value += fmt::format("{:02X}", static_cast<unsigned>(b));
+  }
+  return SimFaultSpec{"inject_frames", "--inject-frame", value, line_of(n)};
+}
+
 void read_expect(const Ctx& c, const YAML::Node& e, Scenario& s) {
   c.only(e, "expect", {"faults", "late_commands_max", "missed_cycles_max"});
   const double late = c.num(e, "expect", "late_commands_max", 0, 1e9, 0.0);
@@ -217,6 +255,11 @@ void read_fault_keys(const Ctx& c, const YAML::Node& root, Scenario& s) {
     s.bus_fault_seed = static_cast<unsigned long long>(seed);
   }
   if (root["expect"]) read_expect(c, root["expect"], s);
+  if (const YAML::Node f = root["inject_frames"]) {
+    if (!f.IsSequence() || f.size() == 0) c.fail(f, "inject_frames", "must be a list of {cycle, id, data}");
+    if (f.size() > 16) c.fail(f, "inject_frames", fmt::format("has {} frames; at most 16", f.size()));
+    for (std::size_t i = 0; i < f.size(); ++i) s.sim_faults.push_back(read_injected_frame(c, f[i], fmt::format("inject_frames[{}]", i), s));
+  }
 }
 
 }  // namespace scenario_detail

@@ -43,6 +43,7 @@ SimCoreConfig core_config(const RunConfig& c) {
   s.rpdo_timeout_cycles = c.rpdo_timeout_cycles;
   s.hold_back = c.mode == RunMode::kLockstep;
   s.faults = c.faults;
+  s.injected_frames = c.injected_frames;
   return s;
 }
 
@@ -58,16 +59,18 @@ RecorderConfig recorder_config(const RunConfig& c) {
 
 // The bus, once the files are known to be writable (the summary is written at the end; it is
 // checked here so that a bad path fails before anything runs).
-std::unique_ptr<hal::CanBus> open_run_bus(const RunConfig& c, bool log_frames) {
+// `own_echo`: the bus returns the simulator's own frames.
+std::unique_ptr<hal::CanBus> open_run_bus(const RunConfig& c, bool log_frames, bool& own_echo) {
   if (!c.summary_path.empty()) open_out(c.summary_path, "--summary");
   // Own-frame delivery gives the candump log the bus order of every frame.
   std::string spec = c.bus_spec;
-  if (log_frames) {
-    hal::BusSpec parsed;
-    std::string err;
-    if (hal::parse_bus_spec(spec, parsed, err) && !parsed.options.receive_own) {
-      spec += spec.find('?') == std::string::npos ? "?own=1" : "&own=1";
-    }
+  hal::BusSpec parsed;
+  std::string err;
+  const bool parsed_ok = hal::parse_bus_spec(spec, parsed, err);
+  own_echo = parsed_ok && parsed.options.receive_own;
+  if (log_frames && parsed_ok && !parsed.options.receive_own) {
+    spec += spec.find('?') == std::string::npos ? "?own=1" : "&own=1";
+    own_echo = true;
   }
   hal::OpenResult r = hal::open_bus(spec);
   if (!r) throw RunError(fmt::format("--bus {}: {}", c.bus_spec, r.error));
@@ -80,8 +83,8 @@ class BusRun {
       : cfg_(c),
         core_(core_config(c)),
         recorder_(recorder_config(c), clock_),
-        bus_(open_run_bus(c, recorder_.logs_frames())),
-        port_(*bus_, recorder_, core_) {
+        bus_(open_run_bus(c, recorder_.logs_frames(), own_echo_)),
+        port_(*bus_, recorder_, core_, own_echo_) {
     summary_.mode = cfg_.mode == RunMode::kLockstep ? "lockstep" : "realtime";
     summary_.bus = cfg_.bus_spec;
     summary_.model = cfg_.model.name;
@@ -181,6 +184,7 @@ class BusRun {
   hal::PosixClock clock_;
   SimCore core_;
   Recorder recorder_;
+  bool own_echo_ = false;  // set by open_run_bus (bus_'s initialiser)
   std::unique_ptr<hal::CanBus> bus_;
   SimPort port_;
   RunSummary summary_;

@@ -53,6 +53,14 @@ SimCore::SimCore(const SimCoreConfig& c)
     fault_drive_.push_back(k);
   }
   last_counts_.assign(joints_.size(), 0);
+  for (const InjectedFrame& f : c.injected_frames) {
+    if (router_.is_own(f.frame.id)) {
+      throw std::invalid_argument("injected frame " + describe(f) +
+                                  ": the identifier is one the simulator sends itself (SYNC, or "
+                                  "a drive's EMCY, TPDO, SDO answer or heartbeat)");
+    }
+    injected_.push_back(f);
+  }
 
   const auto period_us = static_cast<std::uint32_t>(std::llround(period_s_ * 1e6));
   for (int j : joints_) {
@@ -118,6 +126,11 @@ void SimCore::deliver_or_hold(std::size_t k, const dp::Frame& f) {
 
 const SimCore::Frames& SimCore::on_frame(const dp::Frame& f) {
   out_.clear();
+  route(f);
+  return out_;
+}
+
+void SimCore::route(const dp::Frame& f) {
   const Route r = router_.route(f);
   if (r.kind == Route::Kind::kAllDrives) {
     for (std::size_t k = 0; k < drives_.size(); ++k) deliver_or_hold(k, f);
@@ -126,7 +139,6 @@ const SimCore::Frames& SimCore::on_frame(const dp::Frame& f) {
     if (!in_cycles_ && dp::nmt::decode_heartbeat(f, hb)) controller_seen_[r.drive] = true;
     deliver_or_hold(r.drive, f);
   }
-  return out_;
 }
 
 const SimCore::Frames& SimCore::begin_cycle() {
@@ -160,6 +172,18 @@ const SimCore::Frames& SimCore::begin_cycle() {
     for (std::size_t k = 0; k < drives_.size(); ++k) {
       router_.release(k, held);
       for (const dp::Frame& f : held) deliver_or_hold(k, f);
+    }
+  }
+  // Another node's frames of this cycle: on the bus after the SYNC burst, and to the drives
+  // they address as to every node (in lockstep they are of this cycle, never held back).
+  for (const InjectedFrame& f : injected_) {
+    if (f.cycle != cycle_) continue;
+    out_.push(f.frame);
+    const Route r = router_.route(f.frame);
+    if (r.kind == Route::Kind::kAllDrives) {
+      for (std::size_t k = 0; k < drives_.size(); ++k) deliver(k, f.frame);
+    } else if (r.kind == Route::Kind::kDrive) {
+      deliver(r.drive, f.frame);
     }
   }
   return out_;

@@ -4,6 +4,7 @@
 // through it.
 #pragma once
 
+#include <array>
 #include <cstdint>
 
 #include "dservo/buslink/frame_bridge.hpp"
@@ -16,8 +17,9 @@ namespace dservo::sim {
 
 class SimPort {
  public:
-  SimPort(hal::CanBus& bus, Recorder& recorder, SimCore& core)
-      : bus_(bus), recorder_(recorder), core_(core) {}
+  /// `own_echo`: the bus returns this endpoint's own frames (own-frame delivery on).
+  SimPort(hal::CanBus& bus, Recorder& recorder, SimCore& core, bool own_echo)
+      : bus_(bus), recorder_(recorder), core_(core), own_echo_(own_echo) {}
 
   /// Sends `frames` in order, recorded as sent in cycle `log_cycle`.
   template <std::size_t N>
@@ -42,11 +44,18 @@ class SimPort {
 
  private:
   void send(const protocol::Frame& f, std::uint64_t log_cycle);
+  // `h` is the returned copy of the oldest injected frame still awaited (consumed if so).
+  bool own_copy(const hal::CanFrame& h);
 
   hal::CanBus& bus_;
   Recorder& recorder_;
   SimCore& core_;
   buslink::FrameBridge bridge_;
+  // The injected frames sent (ids not the simulator's own, SimCore::begin_cycle) whose copies
+  // the bus has still to return: a copy is the simulator's, never handed to its drives again.
+  bool own_echo_;
+  std::array<hal::CanFrame, 16> echo_{};
+  std::size_t echo_head_ = 0, echo_tail_ = 0;
   bool lost_ = false;
   std::uint64_t send_failures_ = 0;
 };

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "dservo/sim/injected_frame.hpp"
 #include "dservo/sim/model.hpp"
 #include "dservo/sim/sim_fault.hpp"
 #include "dservo/sim/types.hpp"
@@ -37,6 +38,7 @@ struct RunConfig {
   std::uint32_t hold_stale_cycles = 1;    ///< DriveNodeConfig (see drive_node.hpp)
   std::uint32_t rpdo_timeout_cycles = 20;
   std::vector<SimFault> faults;  ///< injected faults (sim_fault.hpp), on driven joints only
+  std::vector<InjectedFrame> injected_frames;  ///< frames put on the bus (injected_frame.hpp)
 };
 
 /// Thrown by run_on_bus during set-up for problems of the environment (bus cannot be opened,

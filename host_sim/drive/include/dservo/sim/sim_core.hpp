@@ -11,7 +11,8 @@
 //   on_frame(f)            one frame received from the bus (any frame; others are ignored): the
 //                          drives' immediate answers (SDO)
 //   begin_cycle()          cycle k: the start of the cycle in bus order (rule 1), then the
-//                          answers to the frames held back from cycle k - 1 (rule 4)
+//                          answers to the frames held back from cycle k - 1 (rule 4), then
+//                          the frames injected at cycle k and the drives' answers to them
 //   cycle_complete()       every driven joint's controller ended its cycle (rule 3: with an
 //                          RPDO1 of this cycle that passed the binding at its drive)
 //   end_cycle()            the drives step with this cycle's commands, the plant advances one
@@ -28,6 +29,7 @@
 
 #include "dservo/buslink/frame_list.hpp"
 #include "dservo/sim/drive_node.hpp"
+#include "dservo/sim/injected_frame.hpp"
 #include "dservo/sim/model.hpp"
 #include "dservo/sim/plant.hpp"
 #include "dservo/sim/router.hpp"
@@ -50,6 +52,9 @@ struct SimCoreConfig {
   bool hold_back = true;
   /// Injected faults (sim_fault.hpp); each joint must be a driven one (std::invalid_argument).
   std::vector<SimFault> faults;
+  /// Frames put on the bus at a cycle (injected_frame.hpp); an identifier the simulator sends
+  /// itself is refused (std::invalid_argument).
+  std::vector<InjectedFrame> injected_frames;
 };
 
 class SimCore {
@@ -99,6 +104,8 @@ class SimCore {
   const Frames& each_drive(F&& f);
   void deliver(std::size_t k, const protocol::Frame& f);
   void deliver_or_hold(std::size_t k, const protocol::Frame& f);
+  // A frame of the bus to the drives it addresses (their answers into out_).
+  void route(const protocol::Frame& f);
   // The injected faults that start at the current cycle's SYNC (stall, drive fault, reset).
   void start_faults();
   // The encoder count drive k reports this cycle: the plant's, or as an injected fault has it.
@@ -121,6 +128,7 @@ class SimCore {
   std::vector<SimFault> faults_;
   std::vector<std::size_t> fault_drive_;   // faults_[i] acts on drives_[fault_drive_[i]]
   std::vector<std::int64_t> last_counts_;  // per drive: the count reported last cycle
+  std::vector<InjectedFrame> injected_;
 };
 
 }  // namespace dservo::sim
