@@ -5,7 +5,9 @@
 // dynamic braking the disabled armature is shorted, i = −k_v ω_m / R_a.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -173,6 +175,104 @@ TEST(DriveBrake, DynamicBrakingShortsTheArmatureWhenTheDriveDisables) {
     ASSERT_GT(std::fabs(i), 1e-3);
     EXPECT_NEAR(row.current_A, i, 1e-12 * std::fabs(i)) << "cycle " << k;
   }
+}
+
+// --- The end of a controlled stop: torque until the brake holds ------------------------------
+
+// The PUMA's shoulder (joint 2) alone driven, the others held, in the default scenario's start
+// pose (gravity loaded: about 50 N·m at the link). A stand-in loop holds it where it is (PI on
+// the TRUE angle, the truth of the plant: this is a test of the drive, not of a controller);
+// at cycle `stop_at` it sends `stop_cw` (Disable operation: the end of a controlled stop at
+// rest, transition 5; or Disable voltage: STO) with its last setpoint from then on.
+std::vector<TelemetryRow> hold_then_stop(std::uint16_t stop_cw, int stop_at, int cycles) {
+  SimCoreConfig c;
+  c.model = dservo::sim::load_model_file(std::string(DSERVO_SIM_MODELS_DIR) + "/puma560.yaml");
+  c.joints = {2};
+  c.period_s = 0.001;
+  dservo::sim::JointVector q0(6);
+  q0 << 0.0, 0.7853981633974483, -1.5707963267948966, 0.0, 0.7853981633974483, 0.0;
+  c.initial_q_rad = q0;
+  SimCore core(c);
+  std::vector<TelemetryRow> rows;
+  core.boot();
+  dp::Frame hb;
+  dp::nmt::encode_heartbeat(dp::controller_node_id(2), dp::nmt::NodeState::kPreOperational, hb);
+  core.on_frame(hb);
+  dp::Frame start;
+  dp::nmt::encode_nmt({dp::nmt::Command::kStart, 0}, start);
+  core.on_frame(start);
+  std::uint16_t cw = 0;
+  dp::E2ECheckerState fb_rx;
+  double q = q0[1], qd = 0.0, integral = 0.0;
+  float volts = 0.0f;
+  for (int k = 0; k < cycles; ++k) {
+    for (const dp::Frame& x : core.begin_cycle()) {
+      dp::Feedback fb;
+      if (dp::receive_feedback_bound(2, dp::feedback_checker_config(2), fb_rx, x,
+                                     core.sync_counter(), fb)
+              .status == dp::CodecStatus::kOk) {
+        cw = k >= stop_at ? stop_cw : c4::controlword_toward_operation_enabled(fb.state, cw);
+      }
+    }
+    if (k < stop_at) {
+      const bool driving = !rows.empty() && rows.back().power_stage == kOn && rows.back().brake_engaged == 0;
+      const double e = q0[1] - q;
+      if (driving) integral += e * c.period_s;
+      volts = driving ? static_cast<float>(400.0 * e + 8000.0 * integral - 2.0 * qd) : 0.0f;
+    }
+    dp::Frame cmd;
+    dp::encode_command_bound(2, {cw, dp::SetpointKind::kVoltage, dp::voltage_to_raw(volts).raw},
+                             core.sync_counter(), cmd);
+    core.on_frame(cmd);
+    rows.push_back(core.end_cycle().rows[0]);
+    q = rows.back().q_rad;
+    qd = rows.back().qd_rad_s;
+  }
+  return rows;
+}
+
+// The largest |q(k) - q(stop_at - 1)| over the cycles from stop_at on.
+double sag_rad(const std::vector<TelemetryRow>& r, int stop_at) {
+  double m = 0.0;
+  for (std::size_t k = static_cast<std::size_t>(stop_at); k < r.size(); ++k) {
+    m = std::max(m, std::fabs(r[k].q_rad - r[static_cast<std::size_t>(stop_at - 1)].q_rad));
+  }
+  return m;
+}
+
+// Disable operation at rest (a controlled stop's end): the power stage keeps the loop's last
+// voltage for the brake's 20 ms engage delay and opens once the brake holds; the joint does
+// not sag. Disable voltage (STO) opens at once and the joint falls for those 20 ms. Measured
+// 2026-12-15 (this test prints them): sag 0.0002 mrad after Disable operation, 1.135 mrad
+// after Disable voltage; before the drive held torque for the engage delay, Disable operation
+// opened at once and sagged the same 1.135 mrad.
+TEST(DriveBrake, AControlledDisableHoldsTorqueUntilTheBrakeHolds) {
+  const int stop = 1200, cycles = 1300;
+  const std::vector<TelemetryRow> ss1 = hold_then_stop(c4::cw::kCmdDisableOperation, stop, cycles);
+  const std::vector<TelemetryRow> sto = hold_then_stop(c4::cw::kCmdDisableVoltage, stop, cycles);
+  ASSERT_EQ(ss1[stop - 1].drive_state, kOperationEnabled);
+  ASSERT_EQ(ss1[stop - 1].brake_engaged, 0);
+  ASSERT_GT(std::fabs(ss1[stop - 1].current_A), 0.5) << "the loop holds gravity";
+  ASSERT_LT(std::fabs(ss1[stop - 1].qd_rad_s), 1e-4) << "at rest";
+  const double hold_V = ss1[stop - 1].v_c_V;
+  for (int k = stop; k < cycles; ++k) {
+    const auto& row = ss1[static_cast<std::size_t>(k)];
+    EXPECT_EQ(row.drive_state, static_cast<int>(c4::State::kSwitchedOn)) << "cycle " << k;
+    // On with the last voltage for 20 cycles (the brake holding from the end of cycle stop + 19),
+    // open from then on.
+    EXPECT_EQ(row.power_stage, k < stop + 20 ? kOn : kOpen) << "cycle " << k;
+    EXPECT_EQ(row.v_c_V, k < stop + 20 ? hold_V : 0.0) << "cycle " << k;
+    EXPECT_EQ(row.brake_engaged, k >= stop + 19 ? 1 : 0) << "cycle " << k;
+    const auto& s = sto[static_cast<std::size_t>(k)];
+    EXPECT_EQ(s.power_stage, kOpen) << "STO: open at once, cycle " << k;
+    EXPECT_EQ(s.current_A, 0.0) << "cycle " << k;
+  }
+  const double sag_ss1 = sag_rad(ss1, stop), sag_sto = sag_rad(sto, stop);
+  std::printf("sag after the stop: controlled disable %.4f mrad, STO %.4f mrad\n", sag_ss1 * 1e3,
+              sag_sto * 1e3);
+  EXPECT_GT(sag_sto, 1e-3) << "the unpowered joint falls for the engage delay";
+  EXPECT_LT(sag_ss1, 0.02 * sag_sto);
+  EXPECT_EQ(ss1[cycles - 1].qd_rad_s, 0.0) << "held by the brake";
 }
 
 }  // namespace

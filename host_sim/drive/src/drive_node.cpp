@@ -120,6 +120,7 @@ void DriveNode::disable_power_stage() {
   brake_engaged_ = true;
   power_stage_ = config_.dynamic_braking ? PowerStage::kShorted : PowerStage::kOpen;
   enabled_run_ = 0;
+  engage_hold_left_ = 0;
 }
 
 void DriveNode::boot() {
@@ -419,10 +420,31 @@ double DriveNode::end_cycle(std::uint32_t cycle) {
   limited_ = false;
   const bool usable = fresh_command_ || stale_run_ <= config_.hold_stale_cycles;
   const bool enabled = sm_.state == c4::State::kOperationEnabled && operational;
+  // A controlled disable (transition 5, from Operation enabled with the brake open and the
+  // power stage driving) holds the last voltage while the brake engages; it stays controlled
+  // only in Switched on / Ready to switch on with NMT Operational and no fault pending.
+  const bool controlled_disable = step.transition == 5 && power_stage_ == PowerStage::kOn &&
+                                  enabled_run_ > config_.brake_release_cycles &&
+                                  config_.brake_engage_cycles > 0;
+  const bool still_controlled =
+      engage_hold_left_ > 0 && operational && !in.fault_present &&
+      (sm_.state == c4::State::kSwitchedOn || sm_.state == c4::State::kReadyToSwitchOn);
+  bool holding = false;
   if (enabled) {
     brake_engaged_ = false;  // release on entering Operation enabled
     power_stage_ = PowerStage::kOn;
+    engage_hold_left_ = 0;
     if (enabled_run_ != UINT32_MAX) ++enabled_run_;
+  } else if (controlled_disable || still_controlled) {
+    if (controlled_disable) {
+      engage_hold_left_ = config_.brake_engage_cycles;
+      hold_V_ = v_c_V_;  // the voltage of the last cycle in Operation enabled
+    }
+    brake_engaged_ = true;  // the engage delay runs from this cycle
+    power_stage_ = PowerStage::kOn;
+    enabled_run_ = 0;
+    --engage_hold_left_;
+    holding = true;
   } else {
     disable_power_stage();
   }
@@ -442,6 +464,7 @@ double DriveNode::end_cycle(std::uint32_t cycle) {
       sat_increment(counters_.voltage_clamped_cycles);
     }
   }
+  if (holding) v = hold_V_;
   v_c_V_ = v;
 
   in.internal_limit = limited_;

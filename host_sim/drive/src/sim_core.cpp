@@ -73,6 +73,8 @@ SimCore::SimCore(const SimCoreConfig& c)
     dc.rpdo_timeout_cycles = c.rpdo_timeout_cycles;
     dc.brake_release_cycles = brake_release_cycles(
         c.model.joints[static_cast<std::size_t>(j - 1)].brake.release_delay_s, period_s_);
+    dc.brake_engage_cycles = brake_release_cycles(
+        c.model.joints[static_cast<std::size_t>(j - 1)].brake.engage_delay_s, period_s_);
     dc.dynamic_braking = d.dynamic_braking;
     drives_.emplace_back(dc);
   }

@@ -47,6 +47,12 @@
 // `brake_release_cycles` cycles (the brake's release delay in whole periods) before it applies
 // the setpoint, so the motor never drives against a closed brake. Out of Operation enabled
 // the power stage is open (no current), or, with `dynamic_braking`, shorts the armature (0 V).
+// A controlled disable (CiA 402 transition 5, "disable operation": how a controlled stop ends
+// at rest) keeps the power stage on with the last voltage of Operation enabled for
+// `brake_engage_cycles` cycles (the brake's engage delay in whole periods) and opens it only
+// once the brake holds, so a gravity-loaded joint does not coast while the brake closes. Every
+// other way out (fault, disable voltage, quick stop, NMT, a reset) opens it at once (STO), as
+// does any of these arriving during that wait.
 //
 // Stale commands: a cycle in which no deliverable RPDO1 arrived keeps the last accepted
 // setpoint for at most `hold_stale_cycles` cycles (a real drive's RPDO buffer), then applies
@@ -86,6 +92,9 @@ struct DriveNodeConfig {
   /// Cycles of 0 V after entering Operation enabled while the brake opens: the release delay
   /// rounded up to whole periods (brake_release_cycles()).
   std::uint32_t brake_release_cycles = 0;
+  /// Cycles the power stage keeps the last voltage after "disable operation" while the brake
+  /// engages: the engage delay rounded up to whole periods (brake_release_cycles() rounds).
+  std::uint32_t brake_engage_cycles = 0;
   /// Disabled: short the armature (0 V, the back-EMF brakes) instead of opening it.
   bool dynamic_braking = false;
 };
@@ -238,6 +247,8 @@ class DriveNode {
   bool brake_engaged_ = true;
   PowerStage power_stage_ = PowerStage::kOpen;
   std::uint32_t enabled_run_ = 0;  // consecutive cycles in Operation enabled
+  std::uint32_t engage_hold_left_ = 0;  // cycles the power stage still holds after transition 5
+  double hold_V_ = 0.0;                 // the voltage it holds: the last of Operation enabled
 
   bool status_sent_ = false;
   protocol::DriveStatus last_status_{};
