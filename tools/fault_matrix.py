@@ -84,9 +84,13 @@ def f(name):
 # The rows. `needs` names what a row waits for: such a row is run and shown, but it is not
 # one of the fault tier's tests until that lands (tests/faults/CMakeLists.txt lists the
 # tier's rows).
-# The default brakes hold twice the rated payload's gravity torque (host_sim/README.md); 20 kg
-# on the PUMA (8x its rating) slips them: 1.77 rad once the drive is off (measured 2026-12-15).
-OVERLOAD = "brakes sized for a 20 kg overload (the defaults hold 2x the rated payload)"
+# The shipped brakes hold the motor's peak torque and twice the rated payload's gravity torque
+# (host_sim/README.md, the sizing rule): joint 3's 75 N m. 20 kg on the PUMA (8x its rating)
+# pulls the elbow harder than its motor can push (74.1 N m peak: the joint saturates at its 6 A
+# and is dragged off, the saturation fault), so a brake sized to the motor slips too: 1.10 rad
+# once the drive is off (1.77 rad with the former 50 N m; measured 2026-12-15). Holding it
+# would take a brake beyond what the motor could ever need, which no drive engineer sizes.
+OVERLOAD = "a brake stronger than the motor's peak torque (20 kg exceeds joint 3's motor, 74.1 N m, and its brake, 75 N m)"
 # 10 % of the feedback corrupted costs 27 mrad of tracking (13x the bound) with no fault: no
 # single gap lasts the 5 cycles of feedback_missing_cycles, and nothing judges the rate.
 FEEDBACK_QUALITY = "a supervision of the feedback's quality over a window (bad cycles per N)"
@@ -190,7 +194,7 @@ ROWS = split_held(ROWS)
 # table's `rejected`), or it says what happened: exit 3, naming the joint (a fault or the lag).
 # Duplicated and delayed commands at 1 and 10 %: the clean run (max |e| within 1 % of it).
 # A delayed frame is held 1.5 periods: it arrives in the next cycle, late.
-CLEAN_MAX_ERROR_RAD = {1: 0.000941, 2: 0.000449, 3: 0.000598}  # the clean run's, `dservo run` of DEFAULT
+CLEAN_MAX_ERROR_RAD = {1: 0.000937, 2: 0.000449, 3: 0.000596}  # the clean run's, `dservo run` of DEFAULT (2026-12-15)
 TRACKING_BOUND_RAD = 2e-3
 OPERATION_ENABLED = 4  # CiA 402 state code in plant.csv's drive_state
 HOLD_CYCLES = 100      # 0.1 s after the drive left Operation enabled: at rest, the brake engaged

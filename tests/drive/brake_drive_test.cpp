@@ -43,8 +43,9 @@ SimCoreConfig joint1(bool dynamic_braking, const std::string& fault) {
 
 // A controller for drive 1: enables it from its feedback and applies `volts`; from cycle
 // `disable_at` on it commands Disable voltage (so a faulted drive stays off).
+// `reported`: the drive state each cycle's feedback gave the controller (-1: none).
 std::vector<TelemetryRow> run(SimCore& core, int cycles, float volts, int disable_at,
-                              int silent_at = 1 << 30) {
+                              int silent_at = 1 << 30, std::vector<int>* reported = nullptr) {
   std::vector<TelemetryRow> rows;
   core.boot();
   dp::Frame hb;
@@ -57,11 +58,13 @@ std::vector<TelemetryRow> run(SimCore& core, int cycles, float volts, int disabl
   dp::E2ECheckerState fb_rx;
   for (int k = 0; k < cycles; ++k) {
     const SimCore::Frames& f = core.begin_cycle();
+    if (reported != nullptr) reported->push_back(-1);
     for (const dp::Frame& x : f) {
       dp::Feedback fb;
       if (dp::receive_feedback_bound(1, dp::feedback_checker_config(1), fb_rx, x,
                                      core.sync_counter(), fb)
               .status == dp::CodecStatus::kOk) {
+        if (reported != nullptr) reported->back() = static_cast<int>(fb.state);
         cw = k >= disable_at ? c4::cw::kCmdDisableVoltage
                              : c4::controlword_toward_operation_enabled(fb.state, cw);
       }
@@ -101,7 +104,7 @@ TEST(DriveBrake, ReleasedOnEnableAfterItsDelayWithTheMotorAtZeroVolts) {
   }
   // Released at the SYNC of cycle e; the 30 ms delay ends with cycle e + 29 (its row is the
   // state at t = (e + 30) ms). The drive gives 0 V until then: the joint does not move (the
-  // brake holds it against gravity, 990 N·m at q = 0 < 2500 N·m).
+  // brake holds it against gravity, 990 N·m at q = 0 < 10000 N·m).
   for (int k = e; k < e + 30; ++k) {
     const auto& row = r[static_cast<std::size_t>(k)];
     EXPECT_EQ(row.power_stage, kOn) << "cycle " << k;
@@ -111,6 +114,29 @@ TEST(DriveBrake, ReleasedOnEnableAfterItsDelayWithTheMotorAtZeroVolts) {
   }
   EXPECT_GT(r[static_cast<std::size_t>(e + 30)].v_c_V, 1.0) << "the setpoint from cycle e + 30";
   EXPECT_NE(r[99].q_rad, q0);
+}
+
+// The controller is told Operation enabled only once the brake is open: its feedback says
+// Switched on while the brake opens, Operation enabled first in the cycle whose setpoint the
+// drive applies (so a loop and a trajectory started on it never run against a closed brake).
+TEST(DriveBrake, OperationEnabledIsReportedOnlyOnceTheBrakeIsOpen) {
+  SimCore core(joint1(false, ""));
+  std::vector<int> reported;
+  const std::vector<TelemetryRow> r = run(core, 100, 20.0f, 1 << 30, 1 << 30, &reported);
+  const int e = first_enabled(r);
+  ASSERT_GE(e, 1);
+  int first_reported = -1;
+  for (std::size_t k = 0; k < reported.size() && first_reported < 0; ++k) {
+    if (reported[k] == kOperationEnabled) first_reported = static_cast<int>(k);
+  }
+  for (int k = e + 1; k < e + 30; ++k) {
+    EXPECT_EQ(reported[static_cast<std::size_t>(k)], static_cast<int>(c4::State::kSwitchedOn)) << "cycle " << k;
+    EXPECT_EQ(r[static_cast<std::size_t>(k - 1)].v_c_V, 0.0) << "cycle " << k - 1;
+  }
+  ASSERT_EQ(first_reported, e + 30) << "the feedback of the cycle the setpoint first applies";
+  // Its row shows the setpoint applied with the brake open (released by the end of e + 29).
+  EXPECT_GT(r[static_cast<std::size_t>(first_reported)].v_c_V, 1.0);
+  EXPECT_EQ(r[static_cast<std::size_t>(first_reported - 1)].brake_engaged, 0);
 }
 
 TEST(DriveBrake, DriveFaultOpensThePowerStageAtOnceAndTheBrakeStopsTheJoint) {
@@ -130,7 +156,7 @@ TEST(DriveBrake, DriveFaultOpensThePowerStageAtOnceAndTheBrakeStopsTheJoint) {
   for (int k = c; k < c + 19; ++k) {
     EXPECT_NE(r[static_cast<std::size_t>(k)].qd_rad_s, 0.0) << "coasting before the brake holds";
   }
-  // At rest some cycles after the brake holds (kinetic torque 2500 N·m against at most 1226),
+  // At rest some cycles after the brake holds (kinetic torque 10000 N·m against at most 1226),
   // then held exactly.
   int rest = -1;
   for (int k = c + 19; k < 400 && rest < 0; ++k) {

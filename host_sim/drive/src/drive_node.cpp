@@ -111,6 +111,7 @@ void DriveNode::reset_application() {
   pending_fault_code_ = 0;
   error_code_ = 0;
   statusword_ = 0;
+  reported_state_ = sm_.state;
   limited_ = false;
   v_c_V_ = 0.0;
   disable_power_stage();
@@ -209,7 +210,7 @@ void DriveNode::on_sync(std::uint32_t cycle, std::uint8_t sync_counter,
     dp::Feedback fb;
     fb.position_counts = pos.raw;
     fb.velocity_raw = dp::velocity_to_raw(static_cast<float>(counts_s)).raw;
-    fb.state = sm_.state;
+    fb.state = reported_state_;
     fb.warning_or_limit = dp::warning_or_limit_from_statusword(statusword_);
     dp::Frame f;
     if (dp::encode_feedback_bound(node_id_, fb, sync_counter_, f) == dp::CodecStatus::kOk) push(f);
@@ -468,7 +469,12 @@ double DriveNode::end_cycle(std::uint32_t cycle) {
   v_c_V_ = v;
 
   in.internal_limit = limited_;
-  statusword_ = c4::make_statusword(sm_.state, in);
+  // While the brake opens (the first brake_release_cycles cycles of Operation enabled, 0 V) the
+  // drive reports Switched on: a controller starts its loop and its trajectory clock on the
+  // first Operation enabled it sees, which comes in the cycle the setpoint first applies.
+  const bool releasing = enabled && enabled_run_ < config_.brake_release_cycles;
+  reported_state_ = releasing ? c4::State::kSwitchedOn : sm_.state;
+  statusword_ = c4::make_statusword(reported_state_, in);
   od::set(od_, od::index::kStatusword, 0, statusword_);
   od::set(od_, od::index::kControlword, 0, controlword);
   od::set(od_, od::index::kModesOfOperationDisplay, 0, od_value(od::index::kModesOfOperation, 0));

@@ -45,7 +45,9 @@
 // disabled, quick stop, lost commands, lost heartbeat, NMT not Operational, shut down), and
 // released on entering Operation enabled; it then keeps the motor at 0 V for
 // `brake_release_cycles` cycles (the brake's release delay in whole periods) before it applies
-// the setpoint, so the motor never drives against a closed brake. Out of Operation enabled
+// the setpoint, so the motor never drives against a closed brake; meanwhile its statusword
+// says Switched on, and Operation enabled from the cycle before the first one whose setpoint
+// applies (a controller starts its loop when it sees Operation enabled). Out of Operation enabled
 // the power stage is open (no current), or, with `dynamic_braking`, shorts the armature (0 V).
 // A controlled disable (CiA 402 transition 5, "disable operation": how a controlled stop ends
 // at rest) keeps the power stage on with the last voltage of Operation enabled for
@@ -247,6 +249,8 @@ class DriveNode {
   bool brake_engaged_ = true;
   PowerStage power_stage_ = PowerStage::kOpen;
   std::uint32_t enabled_run_ = 0;  // consecutive cycles in Operation enabled
+  // The state the statusword and TPDO1 report: sm_'s, but Switched on while the brake opens.
+  protocol::cia402::State reported_state_ = protocol::cia402::State::kNotReadyToSwitchOn;
   std::uint32_t engage_hold_left_ = 0;  // cycles the power stage still holds after transition 5
   double hold_V_ = 0.0;                 // the voltage it holds: the last of Operation enabled
 
