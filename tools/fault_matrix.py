@@ -91,9 +91,6 @@ def f(name):
 # once the drive is off (1.77 rad with the former 50 N m; measured 2026-12-15). Holding it
 # would take a brake beyond what the motor could ever need, which no drive engineer sizes.
 OVERLOAD = "a brake stronger than the motor's peak torque (20 kg exceeds joint 3's motor, 74.1 N m, and its brake, 75 N m)"
-# 10 % of the feedback corrupted costs 27 mrad of tracking (13x the bound) with no fault: no
-# single gap lasts the 5 cycles of feedback_missing_cycles, and nothing judges the rate.
-FEEDBACK_QUALITY = "a supervision of the feedback's quality over a window (bad cycles per N)"
 ROWS = [
     # A killed process: the run ends within 1 s; the joint moves on for at most the cycles the
     # plant runs before the simulator is stopped: 2 cycles at the move's peak speed, 1.9 rad/s.
@@ -214,7 +211,7 @@ for frame in ("rpdo1", "tpdo1", "sync"):
             ROWS.append(Row(f"{frame}-{kind}-{pct}", f"{pct} % of {whose} {done} by the bus", "scenario", 2,
                             0 if strict else None, scenario=None, bus_rule=rule, not_silent=not strict,
                             error_max_rad=1.01 * CLEAN_MAX_ERROR_RAD[2] if strict else None, lag_max=0 if strict else None,
-                            needs=FEEDBACK_QUALITY if (frame, kind, pct) == ("tpdo1", "corrupt", 10) else None))
+                            needs=None))
 
 
 def scenario_with_bus_fault(row, workdir):

@@ -63,6 +63,8 @@ TEST(NoFalseTrip, EveryShippedScenarioRunsWithoutAFault) {
       EXPECT_LT(p["frozen_velocity_counts"].get<double>(),
                 p["frozen_velocity_limit_counts"].get<double>())
           << where;
+      EXPECT_LE(p["feedback_window_bad"].get<double>(), p["feedback_window_bad_max"].get<double>())
+          << where;
       std::printf("%-28s %s following error %.4f / %.2f rad, step ratio %.3f, frozen run %d\n",
                   f.stem().string().c_str(), name.c_str(), fe, window, step,
                   p["frozen_cycles"].get<int>());

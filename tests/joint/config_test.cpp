@@ -255,6 +255,32 @@ TEST(FwConfig, Ss1IsRefusedForAKindWithoutValidFeedback) {
   EXPECT_NE(e.find("'brake' is not one of ss1, sto"), std::string::npos) << e;
 }
 
+// The feedback-quality window: read, defaults 200 / 15, each key refused out of its range
+// naming the field; feedback_quality may take ss1 (its default) or sto.
+TEST(FwConfig, FeedbackWindowIsReadAndCheckedAgainstItsRange) {
+  AppConfig d;
+  ASSERT_TRUE(parse_config(kGood, "j.yaml", d).ok);
+  EXPECT_EQ(d.joint.supervision.feedback_window_cycles, 200u);
+  EXPECT_EQ(d.joint.supervision.feedback_window_bad_max, 15u);
+  EXPECT_EQ(d.joint.reactions[static_cast<std::size_t>(joint::FaultKind::kFeedbackQuality)],
+            joint::FaultReaction::kSs1);
+  AppConfig c;
+  const ConfigResult r = parse_config(std::string(kGood) +
+                                          "supervision: {feedback_window: {cycles: 100, bad_max: 4}}\n"
+                                          "fault_reactions: {feedback_quality: sto}\n",
+                                      "j.yaml", c);
+  ASSERT_TRUE(r.ok) << r.error;
+  EXPECT_EQ(c.joint.supervision.feedback_window_cycles, 100u);
+  EXPECT_EQ(c.joint.supervision.feedback_window_bad_max, 4u);
+  EXPECT_EQ(c.joint.reactions[static_cast<std::size_t>(joint::FaultKind::kFeedbackQuality)],
+            joint::FaultReaction::kSto);
+  for (const char* bad : {"{cycles: 1}", "{cycles: 1025}", "{cycles: 100, bad_max: 100}",
+                          "{cycles: 100, bad_max: -1}", "{window: 3}"}) {
+    const std::string e = error_of(std::string(kGood) + "supervision: {feedback_window: " + bad + "}\n");
+    EXPECT_NE(e.find("supervision.feedback_window"), std::string::npos) << bad << ": " << e;
+  }
+}
+
 // The default window follows the feedforward: 0.25 rad with it, 1.0 rad without.
 TEST(FwConfig, DefaultFollowingErrorWindowFollowsTheFeedforward) {
   AppConfig ff, noff;

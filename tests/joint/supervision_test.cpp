@@ -6,8 +6,10 @@
 // joint is. Time is the cycle number only.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <random>
 #include <vector>
 
 #include "dservo/joint/joint.hpp"
@@ -181,6 +183,75 @@ TEST(JointSupervision, SyncLostAndBusLostAreTorqueOffAtOnce) {
     EXPECT_EQ(r.emcys_since(mark).at(0).error_code, 0x8100);
   }
 }
+
+// Feedback quality: more than K cycles without valid feedback in the last N faults, in the
+// first cycle with valid feedback that finds them there, even though no gap lasts
+// feedback_missing_cycles. With N = 20, K = 3: a TPDO1 lost every 5th cycle puts 4 in a
+// window of 20 and fires in the cycle after the 4th loss; every 7th puts at most 3 in any
+// window and never fires.
+TEST(JointSupervision, FeedbackQualityFiresWhenTheWindowHoldsMoreThanItsMax) {
+  for (const uint32_t every : {5u, 7u}) {
+    JointConfig c = textbook_config();
+    c.supervision.feedback_window_cycles = 20;
+    c.supervision.feedback_window_bad_max = 3;
+    Rig<> r(c);
+    ASSERT_TRUE(r.run_until(Phase::kRunning, 200));
+    r.run(30);
+    const std::size_t mark = r.sent.size();
+    uint32_t k = 0, lost = 0;
+    int64_t fourth_loss = -1;
+    r.tamper = [&](std::vector<dp::Frame>& v) {
+      if (k++ % every != 0) return;
+      v.erase(std::remove_if(v.begin(), v.end(), [](const dp::Frame& f) { return f.id == 0x181; }), v.end());
+      if (++lost == 4) fourth_loss = r.cycle;
+    };
+    for (int n = 0; n < 500 && r.joint.fault() == FaultKind::kNone; ++n) r.run(1);
+    if (every == 7) {
+      EXPECT_EQ(r.joint.fault(), FaultKind::kNone) << "at most 3 lost in any 20 cycles";
+      EXPECT_EQ(r.joint.phase(), Phase::kRunning);
+      continue;
+    }
+    ASSERT_EQ(r.joint.fault(), FaultKind::kFeedbackQuality);
+    const Counters n = r.joint.counters();
+    EXPECT_EQ(n.faults_by_kind[idx(FaultKind::kFeedbackQuality)], 1u);
+    EXPECT_EQ(n.fault_first_cycle[idx(FaultKind::kFeedbackQuality)], fourth_loss + 1);
+    const auto e = r.emcys_since(mark);
+    ASSERT_EQ(e.size(), 1u);
+    EXPECT_EQ(e[0].error_code, 0xFF01);
+    EXPECT_EQ(r.joint.phase(), Phase::kStopping) << "default reaction: ss1 (the loop keeps most feedback)";
+  }
+}
+
+// The defaults (N = 200, K = 15; firmware/app/README.md): 10 % of the feedback lost at random
+// fires (median 160 cycles, 99th percentile 373 for a Bernoulli loss); 1 % does not in a run
+// of 5000 cycles (per 2000-cycle run below 4.3e-8). One fixed random sequence each, so the
+// test is deterministic.
+TEST(JointSupervision, FeedbackQualityDefaultsFireAtTenPercentNotAtOne) {
+  for (const double rate : {0.10, 0.01}) {
+    Rig<> r(textbook_config());
+    ASSERT_TRUE(r.run_until(Phase::kRunning, 200));
+    std::mt19937 rng(12345);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    uint32_t lost = 0;
+    r.tamper = [&](std::vector<dp::Frame>& v) {
+      if (u(rng) >= rate) return;
+      ++lost;
+      v.erase(std::remove_if(v.begin(), v.end(), [](const dp::Frame& f) { return f.id == 0x181; }), v.end());
+    };
+    const uint32_t start = r.cycle;
+    for (int n = 0; n < 5000 && r.joint.fault() == FaultKind::kNone; ++n) r.run(1);
+    std::printf("%.0f %% lost: %u lost in %u cycles, fault %s\n", rate * 100, lost, r.cycle - start,
+                to_string(r.joint.fault()));
+    if (rate > 0.05) {
+      EXPECT_EQ(r.joint.fault(), FaultKind::kFeedbackQuality);
+      EXPECT_LT(r.cycle - start, 600u);
+    } else {
+      EXPECT_EQ(r.joint.fault(), FaultKind::kNone);
+      EXPECT_GT(lost, 20u);
+    }
+  }
+}
+
 
 // The SS1 from the middle of the move (the reference's q'' is 0 there): an NMT stop.
 struct Ss1Run {

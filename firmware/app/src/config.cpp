@@ -2,6 +2,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cmath>
 #include "dservo/input/input.hpp"
 #include <fstream>
@@ -161,7 +162,8 @@ void read_supervision(Reader& r, const YAML::Node& root, joint::JointConfig& c) 
   if (root["supervision"]) {
     const YAML::Node n = root["supervision"];
     r.keys(n, "supervision",
-           {"following_error", "saturation_ms", "position_step_factor", "frozen", "sync_lost_periods"});
+           {"following_error", "saturation_ms", "position_step_factor", "frozen", "sync_lost_periods",
+            "feedback_window"});
     if (n["following_error"]) {
       const YAML::Node f = n["following_error"];
       r.keys(f, "supervision.following_error", {"window_rad", "time_ms"});
@@ -188,6 +190,16 @@ void read_supervision(Reader& r, const YAML::Node& root, joint::JointConfig& c) 
     }
     v.sync_lost_periods = static_cast<uint32_t>(
         r.integer(n, "supervision", "sync_lost_periods", 2, 1000000, static_cast<long>(v.sync_lost_periods)));
+    if (n["feedback_window"]) {
+      const YAML::Node f = n["feedback_window"];
+      r.keys(f, "supervision.feedback_window", {"cycles", "bad_max"});
+      v.feedback_window_cycles = static_cast<uint32_t>(r.integer(
+          f, "supervision.feedback_window", "cycles", 2, joint::kMaxFeedbackWindowCycles,
+          static_cast<long>(v.feedback_window_cycles)));
+      v.feedback_window_bad_max = static_cast<uint32_t>(r.integer(
+          f, "supervision.feedback_window", "bad_max", 0, static_cast<long>(v.feedback_window_cycles) - 1,
+          static_cast<long>(std::min(v.feedback_window_bad_max, v.feedback_window_cycles - 1))));
+    }
   }
   if (root["fault_reactions"]) {
     const YAML::Node n = root["fault_reactions"];

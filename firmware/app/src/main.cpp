@@ -83,6 +83,7 @@ class FwRun {
     end.final_reaction = final_reaction_;
     end.stops = &j.stops();
     end.peaks = j.supervision_peaks();
+    end.peaks.feedback_window_bad = j.feedback_window_peak();
     end.run_end = app::to_string(end_);
     app::write_summary(app::make_summary(cfg_.joint, opt_.lockstep, j.counters(), end,
                                          port_.stats(), wake_, allocations_.count()),

@@ -73,6 +73,8 @@ FwSummary make_summary(const joint::JointConfig& cfg, bool lockstep, const joint
   p.frozen_reference_limit_counts = cfg.supervision.frozen_reference_counts;
   p.frozen_velocity_counts = end.peaks.frozen_velocity_rad / count_rad;
   p.frozen_velocity_limit_counts = cfg.supervision.frozen_velocity_counts;
+  p.feedback_window_bad = end.peaks.feedback_window_bad;
+  p.feedback_window_bad_max = cfg.supervision.feedback_window_bad_max;
   s.commands_sent = c.commands_sent;
   s.boot_ups = c.boot_ups;
   s.nmt_commands = c.nmt_commands;
@@ -183,7 +185,9 @@ std::string summary_json(const FwSummary& s) {
                             {"frozen_reference_counts", p.frozen_reference_counts},
                             {"frozen_reference_limit_counts", p.frozen_reference_limit_counts},
                             {"frozen_velocity_counts", p.frozen_velocity_counts},
-                            {"frozen_velocity_limit_counts", p.frozen_velocity_limit_counts}};
+                            {"frozen_velocity_limit_counts", p.frozen_velocity_limit_counts},
+                            {"feedback_window_bad", p.feedback_window_bad},
+                            {"feedback_window_bad_max", p.feedback_window_bad_max}};
   j["wake_latency_us"] = {{"samples", w.samples},
                           {"min", w.min},
                           {"mean", w.mean},

@@ -59,6 +59,13 @@ ConfigCheck check_config(const JointConfig& c) {
   if (c.feedback_missing_cycles < 1 || c.feedback_missing_cycles > 100000) {
     return bad(ConfigStatus::kBadTimeout, "feedback_missing_cycles");
   }
+  if (c.supervision.feedback_window_cycles < 2 ||
+      c.supervision.feedback_window_cycles > kMaxFeedbackWindowCycles) {
+    return bad(ConfigStatus::kBadValue, "supervision.feedback_window.cycles");
+  }
+  if (c.supervision.feedback_window_bad_max >= c.supervision.feedback_window_cycles) {
+    return bad(ConfigStatus::kBadValue, "supervision.feedback_window.bad_max");
+  }
   const uint32_t timeouts[] = {c.drive_boot_timeout_cycles, c.sdo_timeout_cycles,
                                c.start_timeout_cycles, c.enable_timeout_cycles};
   for (uint32_t x : timeouts) {

@@ -90,6 +90,8 @@ const char* to_string(FaultKind k) {
       return "sync_lost";
     case FaultKind::kBusLost:
       return "bus_lost";
+    case FaultKind::kFeedbackQuality:
+      return "feedback_quality";
   }
   return "?";
 }
@@ -159,6 +161,8 @@ uint16_t emcy_code(FaultKind k) {
     case FaultKind::kSyncLost:
     case FaultKind::kBusLost:
       return kEmcyCommunication;
+    case FaultKind::kFeedbackQuality:
+      return kEmcyFeedbackQuality;
     case FaultKind::kDriveFault:
     case FaultKind::kDriveLeftEnabled:
     case FaultKind::kSdoAbort:

@@ -30,6 +30,8 @@ SupervisorConfig SupervisorConfig::from(const JointConfig& c, const Encoder& e) 
   SupervisorConfig s;
   s.drive_node_id = c.drive_node_id;
   s.feedback_missing_cycles = c.feedback_missing_cycles;
+  s.window_cycles = c.supervision.feedback_window_cycles;
+  s.window_bad_max = c.supervision.feedback_window_bad_max;
   s.drive_heartbeat_timeout_ms = c.drive_heartbeat_timeout_ms;
   s.limits = c.limits;
   s.encoder = e;
@@ -46,6 +48,13 @@ void FeedbackSupervisor::reset_streams() {
   have_fb_ = false;
   have_status_ = false;
   consecutive_bad_ = 0;
+  clear_window();
+}
+
+void FeedbackSupervisor::clear_window() {
+  window_.fill(0);
+  window_pos_ = 0;
+  window_bad_ = 0;
 }
 
 void FeedbackSupervisor::clear_counters() {
@@ -65,6 +74,7 @@ void FeedbackSupervisor::on_feedback(const proto::Frame& f, uint8_t sync_counter
   } else {
     // kInitial is the checker synchronising on a good frame, not a bad one.
     if (r.e2e != E2EStatus::kInitial) frames_rejected_ = sat_add(frames_rejected_, 1);
+    if (r.e2e == E2EStatus::kLate) late_seen_ = true;
     last_bad_ = r.e2e;
   }
 }
@@ -99,8 +109,45 @@ Verdict FeedbackSupervisor::watchdog() {
     proto::e2e_check_no_data(fb_st_);
     last_bad_ = E2EStatus::kNoNewData;
   }
+  // The window: this cycle's outcome replaces the one of window_cycles cycles ago.
+  const uint32_t n = cfg_.window_cycles >= 2 && cfg_.window_cycles <= kMaxFeedbackWindowCycles
+                         ? cfg_.window_cycles
+                         : kMaxFeedbackWindowCycles;
+  // A late frame (the feedback of one of the 7 cycles before, kLate) did come, after its
+  // cycle's step: that is timing (counted as late), not lost feedback, so the most recent bad
+  // cycle among those 7 leaves the window's count.
+  if (late_seen_) {
+    uint32_t p = window_pos_;
+    for (int back = 0; back < 7; ++back) {
+      p = p == 0 ? n - 1 : p - 1;
+      const uint64_t b = uint64_t{1} << (p % 64u);
+      if ((window_[p / 64u] & b) != 0) {
+        window_[p / 64u] &= ~b;
+        --window_bad_;
+        break;
+      }
+    }
+  }
+  const uint32_t word = window_pos_ / 64u;
+  const uint64_t bit = uint64_t{1} << (window_pos_ % 64u);
+  const bool was_bad = (window_[word] & bit) != 0;
+  const bool bad = !fresh_;
+  if (bad) {
+    window_[word] |= bit;
+  } else {
+    window_[word] &= ~bit;
+  }
+  if (bad && !was_bad) ++window_bad_;
+  if (!bad && was_bad) --window_bad_;
+  window_pos_ = window_pos_ + 1u >= n ? 0u : window_pos_ + 1u;
+  if (window_bad_ > window_peak_) window_peak_ = window_bad_;
   if (fresh_) {
     consecutive_bad_ = 0;
+    // Judged in a cycle with valid feedback, so that its controlled stop starts from a
+    // measured state of this cycle.
+    if (window_bad_ > cfg_.window_bad_max) {
+      return Verdict{FaultKind::kFeedbackQuality, static_cast<uint16_t>(window_bad_)};
+    }
     return {};
   }
   consecutive_bad_ = sat_add(consecutive_bad_, 1);

@@ -46,6 +46,7 @@ struct FwSummary {
     uint32_t frozen_cycles = 0;      // the longest run of one count that reached the rule's length
     double frozen_reference_counts = 0, frozen_reference_limit_counts = 0;
     double frozen_velocity_counts = 0, frozen_velocity_limit_counts = 0;
+    uint32_t feedback_window_bad = 0, feedback_window_bad_max = 0;  // fires above the max
   } supervision_peaks;
   uint32_t commands_sent = 0, boot_ups = 0, nmt_commands = 0, drive_emcy = 0;
   long allocations_after_start = 0;

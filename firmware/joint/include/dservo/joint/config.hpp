@@ -58,7 +58,14 @@ struct SupervisionConfig {
   uint32_t frozen_velocity_counts = 10;
   // SYNC lost: no new SYNC for this many periods of the wall clock (the runners watch it).
   uint32_t sync_lost_periods = 2000;
+  // Feedback quality: more than `feedback_window_bad_max` cycles without valid feedback among
+  // the last `feedback_window_cycles` faults (intermittent loss that never lasts
+  // feedback_missing_cycles in a row).
+  uint32_t feedback_window_cycles = 200;
+  uint32_t feedback_window_bad_max = 15;
 };
+// The largest feedback window (the supervisor's bit ring, no heap).
+inline constexpr uint32_t kMaxFeedbackWindowCycles = 1024;
 
 // The controlled stop (SS1) and its end (safe_stop.hpp). Joint side.
 struct StopConfig {

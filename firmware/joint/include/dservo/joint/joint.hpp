@@ -152,6 +152,7 @@ class Joint {
   // Every stop so far (the first kStopLogSize), and how close the supervision came to firing.
   const SafeStop& stops() const { return stop_; }
   const SupervisionPeaks& supervision_peaks() const { return motion_.peaks(); }
+  uint32_t feedback_window_peak() const { return supervisor_.window_bad_peak(); }
 
  private:
   // The five parts of a cycle (step()).

@@ -64,6 +64,7 @@ struct SupervisionPeaks {
   uint32_t frozen_cycles = 0;
   double frozen_reference_rad = 0;  // reference motion since the count last changed
   double frozen_velocity_rad = 0;   // integrated velocity since the count last changed
+  uint32_t feedback_window_bad = 0;  // the most bad cycles in one feedback window (supervisor)
 };
 
 class MotionSupervisor {

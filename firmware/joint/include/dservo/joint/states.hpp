@@ -47,14 +47,18 @@ enum class FaultKind : uint8_t {
   kFeedbackFrozen,  // position stuck while it must move             EMCY 0x7300 (sensor)
   kSyncLost,        // no SYNC for N periods of the wall clock       EMCY 0x8100 (communication)
   kBusLost,         // the CAN bus went away (hal: disconnected)     EMCY 0x8100 (communication)
+  kFeedbackQuality,  // > K cycles without valid feedback in the last N  EMCY 0xFF01 (device specific)
 };
-inline constexpr std::size_t kFaultKinds = 20;
+inline constexpr std::size_t kFaultKinds = 21;
 const char* to_string(FaultKind k);
 uint16_t emcy_code(FaultKind k);
 // CiA 402 has no 0x8400 constant in firmware/protocol: "velocity speed controller" class.
 inline constexpr uint16_t kEmcyVelocityController = 0x8400u;
 // CiA 301 0x8100 "communication" (generic): the SYNC producer or the bus is gone.
 inline constexpr uint16_t kEmcyCommunication = 0x8100u;
+// CiA 301 0xFFxx "device specific": feedback too often missing or invalid over a window (no
+// standard code says "intermittent feedback"; 0xFF00 is the drive's own faults here).
+inline constexpr uint16_t kEmcyFeedbackQuality = 0xFF01u;
 
 // What the joint does when a fault latches (IEC 61800-5-2 stop functions):
 //   kSs1  controlled stop: the loop stays closed on a stop ramp from the measured state to
@@ -63,11 +67,13 @@ inline constexpr uint16_t kEmcyCommunication = 0x8100u;
 //         its power stage and engages its brake
 enum class FaultReaction : uint8_t { kSs1, kSto };
 const char* to_string(FaultReaction r);
-// Only where the loop still has valid feedback (a limit, the following error, saturation) may
-// the joint ramp to rest; every other kind is torque off at once.
+// Only where the loop still has valid feedback (a limit, the following error, saturation, and
+// feedback that comes in most cycles but too rarely in none) may the joint ramp to rest; every
+// other kind is torque off at once.
 constexpr bool ss1_allowed(FaultKind k) {
   return k == FaultKind::kFollowingError || k == FaultKind::kSaturation ||
-         k == FaultKind::kPositionLimit || k == FaultKind::kVelocityLimit;
+         k == FaultKind::kPositionLimit || k == FaultKind::kVelocityLimit ||
+         k == FaultKind::kFeedbackQuality;
 }
 // The default reaction of each kind: ss1 wherever it is allowed, sto elsewhere.
 constexpr FaultReaction default_reaction(FaultKind k) {

@@ -6,6 +6,7 @@
 // joint latches as its fault. No I/O, no heap.
 #pragma once
 
+#include <array>
 #include <cstdint>
 
 #include "dservo/joint/config.hpp"
@@ -21,6 +22,8 @@ namespace dservo::joint {
 struct SupervisorConfig {
   uint8_t drive_node_id = 1;
   uint32_t feedback_missing_cycles = 5;     // bad cycles in a row that fault
+  uint32_t window_cycles = 200;             // feedback quality: the last N cycles ...
+  uint32_t window_bad_max = 15;             // ... may hold at most K bad ones
   uint32_t drive_heartbeat_timeout_ms = 0;  // 0: the drive's heartbeat is not watched
   Limits limits{};
   Encoder encoder{};
@@ -43,6 +46,7 @@ class FeedbackSupervisor {
   void begin_cycle() {
     fresh_ = false;
     saw_feedback_frame_ = false;
+    late_seen_ = false;
   }
 
   // A TPDO1 of the drive (only while the drive is started), in the cycle of SYNC counter
@@ -57,10 +61,18 @@ class FeedbackSupervisor {
   bool heartbeat_timed_out(uint32_t now_us);
   // One cycle of the watchdog (from the first expected feedback on): every cycle must bring one
   // valid frame; `feedback_missing_cycles` bad cycles in a row fault, missing or invalid by the
-  // last bad outcome, on exactly that cycle.
+  // last bad outcome, on exactly that cycle; and more than `window_bad_max` bad cycles among
+  // the last `window_cycles` fault as feedback_quality (detail: the bad cycles in the window)
+  // in the first cycle with valid feedback that finds them there (its SS1 starts from it). A
+  // late TPDO1 takes the most recent of the 7 cycles before out of the count again: in real
+  // time a frame after its cycle's step is timing (counted as late), not lost feedback.
   Verdict watchdog();
-  // The watchdog's run of bad cycles starts again (the first valid feedback after NMT Start).
-  void restart_watchdog() { consecutive_bad_ = 0; }
+  // The watchdog's run of bad cycles and its window start again (the first valid feedback
+  // after NMT Start).
+  void restart_watchdog() {
+    consecutive_bad_ = 0;
+    clear_window();
+  }
   // The latest valid feedback against the joint's position and velocity limits.
   Verdict limits() const;
   // While the loop is closed the drive must stay in Operation enabled.
@@ -75,6 +87,7 @@ class FeedbackSupervisor {
   proto::E2ECounters status_counters() const;
   uint32_t frames_rejected() const { return frames_rejected_; }
   uint32_t bad_feedback_cycles() const { return bad_feedback_cycles_; }
+  uint32_t window_bad_peak() const { return window_peak_; }  // the most bad cycles in a window
   void clear_counters();
 
  private:
@@ -93,6 +106,13 @@ class FeedbackSupervisor {
   bool have_status_ = false;
   uint32_t consecutive_bad_ = 0;
   proto::E2EStatus last_bad_ = proto::E2EStatus::kNoNewData;
+  void clear_window();
+  // The last window_cycles outcomes, one bit each (1: bad), a ring at window_pos_.
+  std::array<uint64_t, kMaxFeedbackWindowCycles / 64> window_{};
+  uint32_t window_pos_ = 0;
+  uint32_t window_bad_ = 0;
+  uint32_t window_peak_ = 0;
+  bool late_seen_ = false;  // a late TPDO1 (kLate) came in this cycle
   uint32_t frames_rejected_ = 0;  // TPDO1/TPDO2 frames that failed a check (not no-data)
   uint32_t bad_feedback_cycles_ = 0;
 };
