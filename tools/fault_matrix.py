@@ -87,7 +87,7 @@ def f(name):
 # The shipped brakes hold the motor's peak torque and twice the rated payload's gravity torque
 # (host_sim/README.md, the sizing rule): joint 3's 75 N m. 20 kg on the PUMA (8x its rating)
 # pulls the elbow harder than its motor can push (74.1 N m peak: the joint saturates at its 6 A
-# and is dragged off, the saturation fault), so a brake sized to the motor slips too: 1.10 rad
+# and is dragged off, the saturation fault), so a brake sized to the motor slips too: 1.08 rad
 # once the drive is off (1.77 rad with the former 50 N m; measured 2026-12-15). Holding it
 # would take a brake beyond what the motor could ever need, which no drive engineer sizes.
 OVERLOAD = "a brake stronger than the motor's peak torque (20 kg exceeds joint 3's motor, 74.1 N m, and its brake, 75 N m)"
