@@ -111,6 +111,7 @@ void DriveNode::reset_application() {
   pending_fault_code_ = 0;
   error_code_ = 0;
   statusword_ = 0;
+  reported_state_ = sm_.state;
   limited_ = false;
   v_c_V_ = 0.0;
   disable_power_stage();
@@ -120,6 +121,7 @@ void DriveNode::disable_power_stage() {
   brake_engaged_ = true;
   power_stage_ = config_.dynamic_braking ? PowerStage::kShorted : PowerStage::kOpen;
   enabled_run_ = 0;
+  engage_hold_left_ = 0;
 }
 
 void DriveNode::boot() {
@@ -208,7 +210,7 @@ void DriveNode::on_sync(std::uint32_t cycle, std::uint8_t sync_counter,
     dp::Feedback fb;
     fb.position_counts = pos.raw;
     fb.velocity_raw = dp::velocity_to_raw(static_cast<float>(counts_s)).raw;
-    fb.state = sm_.state;
+    fb.state = reported_state_;
     fb.warning_or_limit = dp::warning_or_limit_from_statusword(statusword_);
     dp::Frame f;
     if (dp::encode_feedback_bound(node_id_, fb, sync_counter_, f) == dp::CodecStatus::kOk) push(f);
@@ -419,10 +421,31 @@ double DriveNode::end_cycle(std::uint32_t cycle) {
   limited_ = false;
   const bool usable = fresh_command_ || stale_run_ <= config_.hold_stale_cycles;
   const bool enabled = sm_.state == c4::State::kOperationEnabled && operational;
+  // A controlled disable (transition 5, from Operation enabled with the brake open and the
+  // power stage driving) holds the last voltage while the brake engages; it stays controlled
+  // only in Switched on / Ready to switch on with NMT Operational and no fault pending.
+  const bool controlled_disable = step.transition == 5 && power_stage_ == PowerStage::kOn &&
+                                  enabled_run_ > config_.brake_release_cycles &&
+                                  config_.brake_engage_cycles > 0;
+  const bool still_controlled =
+      engage_hold_left_ > 0 && operational && !in.fault_present &&
+      (sm_.state == c4::State::kSwitchedOn || sm_.state == c4::State::kReadyToSwitchOn);
+  bool holding = false;
   if (enabled) {
     brake_engaged_ = false;  // release on entering Operation enabled
     power_stage_ = PowerStage::kOn;
+    engage_hold_left_ = 0;
     if (enabled_run_ != UINT32_MAX) ++enabled_run_;
+  } else if (controlled_disable || still_controlled) {
+    if (controlled_disable) {
+      engage_hold_left_ = config_.brake_engage_cycles;
+      hold_V_ = v_c_V_;  // the voltage of the last cycle in Operation enabled
+    }
+    brake_engaged_ = true;  // the engage delay runs from this cycle
+    power_stage_ = PowerStage::kOn;
+    enabled_run_ = 0;
+    --engage_hold_left_;
+    holding = true;
   } else {
     disable_power_stage();
   }
@@ -442,10 +465,16 @@ double DriveNode::end_cycle(std::uint32_t cycle) {
       sat_increment(counters_.voltage_clamped_cycles);
     }
   }
+  if (holding) v = hold_V_;
   v_c_V_ = v;
 
   in.internal_limit = limited_;
-  statusword_ = c4::make_statusword(sm_.state, in);
+  // While the brake opens (the first brake_release_cycles cycles of Operation enabled, 0 V) the
+  // drive reports Switched on: a controller starts its loop and its trajectory clock on the
+  // first Operation enabled it sees, which comes in the cycle the setpoint first applies.
+  const bool releasing = enabled && enabled_run_ < config_.brake_release_cycles;
+  reported_state_ = releasing ? c4::State::kSwitchedOn : sm_.state;
+  statusword_ = c4::make_statusword(reported_state_, in);
   od::set(od_, od::index::kStatusword, 0, statusword_);
   od::set(od_, od::index::kControlword, 0, controlword);
   od::set(od_, od::index::kModesOfOperationDisplay, 0, od_value(od::index::kModesOfOperation, 0));
