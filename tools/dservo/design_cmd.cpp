@@ -23,10 +23,12 @@ using control::DesignStatus;
 using control::MotorData;
 using control::Scheme;
 
+constexpr double kNotGiven = std::numeric_limits<double>::quiet_NaN();
+
 struct DesignArgs {
   int scheme = 0;
-  double Ra = NAN, kt = NAN, kv = NAN, Im = NAN, kr = NAN, b_avg = NAN, Gv = 1.0;
-  double wn = NAN, zeta = NAN, xr = NAN, tp = NAN, ta = NAN;
+  double Ra = kNotGiven, kt = kNotGiven, kv = kNotGiven, Im = kNotGiven, kr = kNotGiven, b_avg = kNotGiven, Gv = 1.0;
+  double wn = kNotGiven, zeta = kNotGiven, xr = kNotGiven, tp = kNotGiven, ta = kNotGiven;
   double kTP = 1, kTV = 1, kTA = 1;
   bool json = false;
   // The flags the user typed (a NaN value typed by the user is not "not given").
