@@ -535,7 +535,7 @@ def table(results):
         if row.sdo_refused is not None:
             kinds += f", {r['sdo_refused']} SDO write refused (0x08000022 answers: {r['sdo_aborts']})"
         if row.true_error_vs_clean is not None and r.get("true_error_rad") is not None and r.get("clean_true_error_rad"):
-            kinds += (f", true max |e| {r['true_error_rad'] * 1e3:.4f} mrad vs the clean run's "
+            kinds += (f", true max \\|e\\| {r['true_error_rad'] * 1e3:.4f} mrad vs the clean run's "
                       f"{r['clean_true_error_rad'] * 1e3:.4f} mrad")
         end = "disabled" if r["joint"].get("ended_disabled") else ("enabled" if r["joint"] else "?")
         exc = f"{r['excursion_rad'] * 1e3:.2f} mrad" if r["excursion_rad"] is not None else "-"
