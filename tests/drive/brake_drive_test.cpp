@@ -41,19 +41,25 @@ SimCoreConfig joint1(bool dynamic_braking, const std::string& fault) {
   return c;
 }
 
+// The drives boot, joint `joint`'s controller announces itself (heartbeat, Pre-operational)
+// and starts every node (NMT Start).
+void boot_and_start(SimCore& core, int joint) {
+  core.boot();
+  dp::Frame hb;
+  dp::nmt::encode_heartbeat(dp::controller_node_id(static_cast<std::uint8_t>(joint)), dp::nmt::NodeState::kPreOperational, hb);
+  core.on_frame(hb);
+  dp::Frame start;
+  dp::nmt::encode_nmt({dp::nmt::Command::kStart, 0}, start);
+  core.on_frame(start);
+}
+
 // A controller for drive 1: enables it from its feedback and applies `volts`; from cycle
 // `disable_at` on it commands Disable voltage (so a faulted drive stays off).
 // `reported`: the drive state each cycle's feedback gave the controller (-1: none).
 std::vector<TelemetryRow> run(SimCore& core, int cycles, float volts, int disable_at,
                               int silent_at = 1 << 30, std::vector<int>* reported = nullptr) {
   std::vector<TelemetryRow> rows;
-  core.boot();
-  dp::Frame hb;
-  dp::nmt::encode_heartbeat(dp::controller_node_id(1), dp::nmt::NodeState::kPreOperational, hb);
-  core.on_frame(hb);
-  dp::Frame start;
-  dp::nmt::encode_nmt({dp::nmt::Command::kStart, 0}, start);
-  core.on_frame(start);
+  boot_and_start(core, 1);
   std::uint16_t cw = 0;
   dp::E2ECheckerState fb_rx;
   for (int k = 0; k < cycles; ++k) {
@@ -220,13 +226,7 @@ std::vector<TelemetryRow> hold_then_stop(std::uint16_t stop_cw, int stop_at, int
   c.initial_q_rad = q0;
   SimCore core(c);
   std::vector<TelemetryRow> rows;
-  core.boot();
-  dp::Frame hb;
-  dp::nmt::encode_heartbeat(dp::controller_node_id(2), dp::nmt::NodeState::kPreOperational, hb);
-  core.on_frame(hb);
-  dp::Frame start;
-  dp::nmt::encode_nmt({dp::nmt::Command::kStart, 0}, start);
-  core.on_frame(start);
+  boot_and_start(core, 2);
   std::uint16_t cw = 0;
   dp::E2ECheckerState fb_rx;
   double q = q0[1], qd = 0.0, integral = 0.0;

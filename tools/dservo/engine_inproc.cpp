@@ -38,7 +38,6 @@
 #include "dservo/hal/clock.h"
 #include "dservo/hal/loopback.h"
 #include "dservo/hal/periodic_timer.h"
-#include "dservo/protocol/bus_load.hpp"
 #include "dservo/sim/run_outputs.hpp"
 #include "dservo/sim/sim_core.hpp"
 #include "process.hpp"
@@ -282,24 +281,8 @@ class Simulator {
   Simulator(const Scenario& s, const sim::ArmModel& model, const std::vector<double>& q0, const fs::path& out, InprocBus& bus)
       : core_(core_config(s, model, q0)), recorder_(recorder_config(s, out), clock_), bus_(bus) {
     bus_.connect(0, hal::CanFilterTable{});  // the simulator reads everything
-    summary_.mode = "lockstep";
-    summary_.bus = std::string("inproc:") + kIface;
-    summary_.model = model.name;
-    summary_.period_s = s.period_s;
-    summary_.bitrate_bps = static_cast<std::uint32_t>(s.bus_bitrate);
-    summary_.held_joints = core_.held_joints();
-    for (std::size_t k = 0; k < core_.drive_count(); ++k) {
-      sim::JointSummary js;
-      js.joint = core_.joint(k);
-      summary_.joints.push_back(js);
-    }
-    protocol::bus::CycleTraffic traffic;
-    traffic.joints = static_cast<std::uint8_t>(core_.drive_count());
-    protocol::bus::BusConfig bc;
-    bc.nominal_bps = summary_.bitrate_bps;
-    const auto period_us = static_cast<std::uint32_t>(std::llround(s.period_s * 1e6));
-    summary_.steady_load_percent =
-        static_cast<double>(protocol::bus::cycle_load(traffic, bc, period_us * 1000u).load_permyriad) / 100.0;
+    summary_ = sim::begin_summary(core_, "lockstep", std::string("inproc:") + kIface, model.name, s.period_s,
+                                  static_cast<std::uint32_t>(s.bus_bitrate));
   }
 
   sim::SimCore& core() { return core_; }

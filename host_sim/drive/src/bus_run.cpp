@@ -13,7 +13,6 @@
 #include <memory>
 
 #include "dservo/hal/bus_factory.h"
-#include "dservo/protocol/bus_load.hpp"
 #include "dservo/sim/sim_core.hpp"
 #include "recorder.hpp"
 #include "schedulers.hpp"
@@ -85,25 +84,8 @@ class BusRun {
         recorder_(recorder_config(c), clock_),
         bus_(open_run_bus(c, recorder_.logs_frames(), own_echo_)),
         port_(*bus_, recorder_, core_, own_echo_) {
-    summary_.mode = cfg_.mode == RunMode::kLockstep ? "lockstep" : "realtime";
-    summary_.bus = cfg_.bus_spec;
-    summary_.model = cfg_.model.name;
-    summary_.period_s = cfg_.period_s;
-    summary_.bitrate_bps = cfg_.bitrate_bps;
-    summary_.held_joints = core_.held_joints();
-    for (std::size_t k = 0; k < core_.drive_count(); ++k) {
-      JointSummary js;
-      js.joint = core_.joint(k);
-      summary_.joints.push_back(js);
-    }
-    dp::bus::CycleTraffic traffic;
-    traffic.joints = static_cast<std::uint8_t>(core_.drive_count());
-    dp::bus::BusConfig bc;
-    bc.nominal_bps = cfg_.bitrate_bps;
-    const auto period_us = static_cast<std::uint32_t>(std::llround(cfg_.period_s * 1e6));
-    const auto load =
-        dp::bus::cycle_load(traffic, bc, static_cast<std::uint32_t>(period_us * 1000u));
-    summary_.steady_load_percent = static_cast<double>(load.load_permyriad) / 100.0;
+    summary_ = begin_summary(core_, cfg_.mode == RunMode::kLockstep ? "lockstep" : "realtime", cfg_.bus_spec,
+                             cfg_.model.name, cfg_.period_s, cfg_.bitrate_bps);
     cycles_ = static_cast<std::uint64_t>(std::llround(cfg_.duration_s / cfg_.period_s));
   }
 

@@ -1,5 +1,11 @@
 #include "dservo/sim/run_outputs.hpp"
 
+#include <cmath>
+#include <utility>
+
+#include "dservo/protocol/bus_load.hpp"
+#include "dservo/sim/sim_core.hpp"
+
 #include <fmt/format.h>
 
 #include <nlohmann/json.hpp>
@@ -133,6 +139,30 @@ std::string summary_json(const RunSummary& s) {
       {"joint_problems", joint_problems(s)},
   };
   return j.dump(2) + "\n";
+}
+
+RunSummary begin_summary(const SimCore& core, std::string mode, std::string bus, std::string model,
+                         double period_s, std::uint32_t bitrate_bps) {
+  RunSummary s;
+  s.mode = std::move(mode);
+  s.bus = std::move(bus);
+  s.model = std::move(model);
+  s.period_s = period_s;
+  s.bitrate_bps = bitrate_bps;
+  s.held_joints = core.held_joints();
+  for (std::size_t k = 0; k < core.drive_count(); ++k) {
+    JointSummary js;
+    js.joint = core.joint(k);
+    s.joints.push_back(js);
+  }
+  protocol::bus::CycleTraffic traffic;
+  traffic.joints = static_cast<std::uint8_t>(core.drive_count());
+  protocol::bus::BusConfig bc;
+  bc.nominal_bps = bitrate_bps;
+  const auto period_us = static_cast<std::uint32_t>(std::llround(period_s * 1e6));
+  const auto load = protocol::bus::cycle_load(traffic, bc, static_cast<std::uint32_t>(period_us * 1000u));
+  s.steady_load_percent = static_cast<double>(load.load_permyriad) / 100.0;
+  return s;
 }
 
 }  // namespace dservo::sim

@@ -88,4 +88,11 @@ std::vector<std::string> joint_problems(const RunSummary& s);
 /// real_time_factor (simulated time / wall time).
 std::string summary_json(const RunSummary& s);
 
+class SimCore;
+/// A run's summary before its first cycle, the same for every engine that runs `core`: how it
+/// runs, one entry per driven joint, the held joints and the bus's steady load at
+/// `bitrate_bps` and `period_s`.
+RunSummary begin_summary(const SimCore& core, std::string mode, std::string bus, std::string model,
+                         double period_s, std::uint32_t bitrate_bps);
+
 }  // namespace dservo::sim
