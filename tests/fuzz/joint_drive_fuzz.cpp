@@ -263,7 +263,14 @@ void check_joint(const Twin<S>& t, const jt::JointConfig& cfg) {
   const jt::Telemetry& tm = t.out.telemetry;
   FUZZ_CHECK(std::isfinite(tm.v_c_V), "joint v_c not finite");
   FUZZ_CHECK(std::fabs(tm.v_c_V) <= cfg.servo.v_max_V * (1 + 1e-9), "joint v_c %g beyond v_max", tm.v_c_V);
-  if (tm.fault != jt::FaultKind::kNone) FUZZ_CHECK(tm.v_c_V == 0.0, "faulted joint commands %g V", tm.v_c_V);
+  // A latched fault commands nothing, except along its SS1 ramp (phase kStopping, the stop
+  // active: the loop decelerates the joint, within v_max as checked above).
+  if (tm.fault != jt::FaultKind::kNone && tm.reaction != jt::ReactionState::kSs1) {
+    FUZZ_CHECK(tm.v_c_V == 0.0, "faulted joint (reaction %s) commands %g V", jt::to_string(tm.reaction), tm.v_c_V);
+  }
+  if (tm.reaction == jt::ReactionState::kSs1) {
+    FUZZ_CHECK(tm.phase == jt::Phase::kStopping, "an SS1 outside the stopping phase (%s)", jt::to_string(tm.phase));
+  }
   const jt::Counters c = t.joint.counters();
   FUZZ_CHECK(c.faults >= t.last.faults && c.commands_sent >= t.last.commands_sent &&
                  c.frames_rejected >= t.last.frames_rejected && c.running_cycles >= t.last.running_cycles,
