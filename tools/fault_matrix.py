@@ -84,13 +84,10 @@ def f(name):
 # The rows. `needs` names what a row waits for: such a row is run and shown, but it is not
 # one of the fault tier's tests until that lands (tests/faults/CMakeLists.txt lists the
 # tier's rows).
-# The shipped brakes hold the motor's peak torque and twice the rated payload's gravity torque
-# (host_sim/README.md, the sizing rule): joint 3's 75 N m. 20 kg on the PUMA (8x its rating)
-# pulls the elbow harder than its motor can push (74.1 N m peak: the joint saturates at its 6 A
-# and is dragged off, the saturation fault), so a brake sized to the motor slips too: 1.08 rad
-# once the drive is off (1.77 rad with the former 50 N m; measured 2026-12-15). Holding it
-# would take a brake beyond what the motor could ever need, which no drive engineer sizes.
-OVERLOAD = "a brake stronger than the motor's peak torque (20 kg exceeds joint 3's motor, 74.1 N m, and its brake, 75 N m)"
+# The shipped brakes hold twice the motor's peak torque (host_sim/README.md, the sizing rule):
+# 20 kg on the PUMA (8x its rating) pulls the elbow harder than its motor can push (74.1 N m
+# peak: the joint saturates at its 6 A and is dragged off, the saturation fault), and its
+# 150 N m brake holds it once the drive is off.
 ROWS = [
     # A killed process: the run ends within 1 s; the joint moves on for at most the cycles the
     # plant runs before the simulator is stopped: 2 cycles at the move's peak speed, 1.9 rad/s.
@@ -121,7 +118,7 @@ ROWS = [
         cycle="plant-position", limit=-0.4, detect_max=2, early_ok=True),
     Row("position-limit-stop", "the same; the joint's stop once it faulted", "scenario", 3, 3,
         scenario=f("position-limit.yaml"), fault_kinds=("position_limit", "saturation"), ended_disabled=True,
-        cycle="plant-position", limit=-0.4, detect_max=2, early_ok=True, drift_max_rad=3e-3, needs=OVERLOAD),
+        cycle="plant-position", limit=-0.4, detect_max=2, early_ok=True, drift_max_rad=3e-3),
     Row("frozen-encoder", "joint 2's encoder frozen for 200 cycles from cycle 800", "scenario", 2, 3,
         scenario=f("frozen-encoder.yaml"), fault_kinds=("feedback_frozen", "implausible_feedback"), cycle=800,
         detect_max=50, ended_disabled=True, drift_max_rad=3e-3,
@@ -176,7 +173,6 @@ def split_held(rows):
             continue
         held = copy.copy(r)
         held.name, held.what = r.name + "-held", r.what + "; the drift once held"
-        held.needs = OVERLOAD if r.name == "payload-20kg" else None
         r.drift_max_rad = None
         out += [r, held]
     return out

@@ -110,7 +110,7 @@ TEST(DriveBrake, ReleasedOnEnableAfterItsDelayWithTheMotorAtZeroVolts) {
   }
   // Released at the SYNC of cycle e; the 30 ms delay ends with cycle e + 29 (its row is the
   // state at t = (e + 30) ms). The drive gives 0 V until then: the joint does not move (the
-  // brake holds it against gravity, 990 N·m at q = 0 < 10000 N·m).
+  // brake holds it against gravity, 990 N·m at q = 0 < 20000 N·m).
   for (int k = e; k < e + 30; ++k) {
     const auto& row = r[static_cast<std::size_t>(k)];
     EXPECT_EQ(row.power_stage, kOn) << "cycle " << k;
@@ -162,7 +162,7 @@ TEST(DriveBrake, DriveFaultOpensThePowerStageAtOnceAndTheBrakeStopsTheJoint) {
   for (int k = c; k < c + 19; ++k) {
     EXPECT_NE(r[static_cast<std::size_t>(k)].qd_rad_s, 0.0) << "coasting before the brake holds";
   }
-  // At rest some cycles after the brake holds (kinetic torque 10000 N·m against at most 1226),
+  // At rest some cycles after the brake holds (kinetic torque 20000 N·m against at most 1226),
   // then held exactly.
   int rest = -1;
   for (int k = c + 19; k < 400 && rest < 0; ++k) {

@@ -203,10 +203,10 @@ void check_margin(const std::string& file, const Payload& rated, int points, dou
   }
 }
 
-// The sizing rule of the shipped brakes: a servo motor's holding brake holds at least what the
-// motor can push (its peak torque), so it holds whatever the motor could; and at least twice the
-// rated payload's worst static gravity torque. At the link:
-//   H >= max(2 |g_i|max with the rated payload, k_t I_max |k_r|), rounded up to a multiple of 5 N m.
+// The sizing rule of the shipped brakes: a brake holds twice what the motor can push (its peak
+// torque), so that it holds a joint the motor no longer can (a payload beyond the rating); and
+// at least twice the rated payload's worst static gravity torque. At the link:
+//   H = max(2 |g_i|max with the rated payload, 2 k_t I_max |k_r|), rounded up to a multiple of 5 N m.
 // The test computes the rule from the model and checks the file says exactly that.
 void check_sizing_rule(const std::string& file, const Payload& rated, int points) {
   const ArmModel m = load_model_file(test::model_path(file));
@@ -214,15 +214,15 @@ void check_sizing_rule(const std::string& file, const Payload& rated, int points
   for (int i = 0; i < m.dof(); ++i) {
     const Joint& j = m.joints[static_cast<std::size_t>(i)];
     const double peak = j.drive.k_t_Nm_A * j.drive.I_max_A * std::abs(j.drive.gear_ratio);
-    const double rule = std::max(2.0 * worst[static_cast<std::size_t>(i)], peak);
+    const double rule = std::max(2.0 * worst[static_cast<std::size_t>(i)], 2.0 * peak);
     const double sized = 5.0 * std::ceil(rule / 5.0 - 1e-9);
-    std::printf("%s joint %d: 2x worst gravity %.2f N m, motor peak %.2f N m: holding %.0f N m (file %.1f)\n",
-                file.c_str(), i + 1, 2.0 * worst[static_cast<std::size_t>(i)], peak, sized, j.brake.holding_torque_Nm);
+    std::printf("%s joint %d: 2x worst gravity %.2f N m, 2x motor peak %.2f N m: holding %.0f N m (file %.1f)\n",
+                file.c_str(), i + 1, 2.0 * worst[static_cast<std::size_t>(i)], 2.0 * peak, sized, j.brake.holding_torque_Nm);
     EXPECT_EQ(j.brake.holding_torque_Nm, sized) << file << " joint " << i + 1;
   }
 }
 
-TEST(BrakeDefaults, ShippedBrakesHoldTheMotorsPeakTorqueAndTwiceTheRatedPayload) {
+TEST(BrakeDefaults, ShippedBrakesHoldTwiceTheMotorsPeakTorqueAndTheRatedPayload) {
   Payload p;
   p.mass_kg = 2.5;
   p.com_m = Vec3(0.0, 0.0, 0.1);
