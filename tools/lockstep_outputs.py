@@ -22,7 +22,7 @@ processes within 200 ms): such a run depends on the load. `compare` reports it a
 `compare` says for every output whether the two recordings agree:
   - CSV files (telemetry, planned tables) byte for byte; RESULT lines word for word;
   - summaries as JSON values, apart from the wall-clock fields (start_wait_s, wall_time_s,
-    real_time_factor, wake_latency_us) and, in the simulator's, the bus traffic counts
+    real_time_factor, sync_to_command_us) and, in the simulator's, the bus traffic counts
     (bus_frames*, bus_bits_per_cycle*, bus_load_percent*), which include the start-up
     announcements: before the first SYNC every node announces itself each 100 ms of wall clock,
     so their number depends on how fast the processes started;
@@ -45,7 +45,7 @@ import sys
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # --source overrides
-WALL_CLOCK_KEYS = {"start_wait_s", "wall_time_s", "real_time_factor", "wake_latency_us"}
+WALL_CLOCK_KEYS = {"start_wait_s", "wall_time_s", "real_time_factor", "sync_to_command_us"}
 START_UP_KEYS = {"bus_frames", "bus_frames_in_cycles", "bus_frames_per_cycle",
                  "bus_frames_per_cycle_max", "bus_bits_per_cycle", "bus_bits_per_cycle_max",
                  "bus_load_percent", "bus_load_percent_max"}

@@ -196,10 +196,11 @@ TEST_F(JointFwProcesses, RealtimeOneKilohertzForTenSecondsCountsEveryFrame) {
   // Every feedback frame the drive sent reached the firmware's checker, in sequence.
   const double received = r.fw.at("feedback.ok") + r.fw.at("feedback.ok_some_lost") +
                           r.fw.at("feedback.initial") + r.fw.at("frames_rejected.total");
-  // Both run on their own timers: the drive's last frame may still be on its way when the
-  // firmware ends its last cycle. Nothing is corrupted or out of sequence. The two 1 ms timers
-  // are not phase-locked: a firmware tick that takes two SYNCs (a late wake-up) finds the older
-  // cycle's TPDO1 late, and a tick without a new SYNC has no feedback; both are counted.
+  // The drive runs on its own 1 ms timer and produces the SYNC; the firmware steps on that SYNC
+  // (sync_runner.hpp). The drive's last frame may still be on its way when the firmware ends
+  // its last cycle. Nothing is corrupted or out of sequence. A firmware that was not scheduled
+  // for more than a period takes two SYNCs at once and finds the older cycle's TPDO1 late:
+  // counted.
   EXPECT_LE(r.drive.at("tpdo1_sent") - received, 1);
   EXPECT_GE(r.drive.at("tpdo1_sent") - received, 0);
   EXPECT_EQ(r.fw.at("feedback.lost_frames"), 0);
@@ -215,12 +216,12 @@ TEST_F(JointFwProcesses, RealtimeOneKilohertzForTenSecondsCountsEveryFrame) {
               r.fw.at("frames_rejected.late"), r.fw.at("frames_rejected.wrong_sequence"),
               r.fw.at("frames_rejected.repeated"));
   // ... and every command reached the drive and passed the binding or was counted: applied in
-  // its cycle, late (it came after the next SYNC: never applied) or repeated (a second answer
-  // to the same SYNC, from a tick without a new SYNC).
-  // How many are late depends on the phase between the two free-running timers (measured
-  // 2026-12-15 on the shared 2-core machine: 10 % to 84 % of the RPDO1s in different runs) and a
-  // firmware that fell more than 7 cycles behind under load sends counters the drive calls
-  // wrong sequence: counted, never applied, not asserted.
+  // its cycle, or late (it came after the next SYNC: never applied; the firmware was not
+  // scheduled in time), or wrong sequence (it fell more than 7 cycles behind under load).
+  // Counted, never applied, not asserted: how many depends on the machine's load (measured
+  // 2026-12-15 on the shared 2-core machine with a fuzzer and a build running: 16 of 9986
+  // late; with the former loop on its own timer, not locked to the SYNC: 10 % to 84 %).
+  // Never repeated: the loop steps once per new SYNC, so no two commands answer one SYNC.
   EXPECT_EQ(r.drive.at("rpdo1_wrong_crc"), 0);
   EXPECT_LE(r.drive.at("rpdo1_ok") + r.drive.at("rpdo1_late") + r.drive.at("rpdo1_repeated") +
                 r.drive.at("rpdo1_wrong_sequence"),
@@ -229,6 +230,13 @@ TEST_F(JointFwProcesses, RealtimeOneKilohertzForTenSecondsCountsEveryFrame) {
               r.drive.at("rpdo1_frames"), r.drive.at("rpdo1_ok"), r.drive.at("rpdo1_late"),
               r.drive.at("rpdo1_repeated"), r.fw.at("frames_rejected.late"));
   EXPECT_GT(r.drive.at("rpdo1_ok"), 0);
+  EXPECT_EQ(r.drive.at("rpdo1_repeated"), 0);
+  // The summary gives the SYNC-to-command latency of every stepped cycle.
+  EXPECT_GE(r.fw.at("sync_to_command_us.samples"), r.drive.at("rpdo1_frames"));
+  EXPECT_LE(r.fw.at("sync_to_command_us.p50_upper"), r.fw.at("sync_to_command_us.p99_upper"));
+  std::printf("realtime: SYNC to command p50 <= %g us, p99 <= %g us, max %g us\n",
+              r.fw.at("sync_to_command_us.p50_upper"), r.fw.at("sync_to_command_us.p99_upper"),
+              r.fw.at("sync_to_command_us.max"));
   EXPECT_EQ(r.fw.at("allocations_after_start"), 0);
   EXPECT_NEAR(r.drive.at("q_final_rad"), 0.5, 5e-3);
   std::printf("realtime: deadline_misses=%g drive_overruns=%g max_abs_error_rad=%g\n",

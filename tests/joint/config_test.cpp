@@ -299,3 +299,24 @@ TEST(FwConfig, DefaultFollowingErrorWindowFollowsTheFeedforward) {
 
 }  // namespace
 }  // namespace dservo::app
+
+namespace dservo::app {
+namespace {
+
+// Real time's bounded wait for feedback after the SYNC: half the period unless given, at most
+// 90 % of it (the command must still reach the drive before the next SYNC).
+TEST(FwConfig, RealtimeFeedbackWaitIsPartOfThePeriod) {
+  AppConfig d;
+  ASSERT_TRUE(parse_config(kGood, "j.yaml", d).ok);
+  EXPECT_DOUBLE_EQ(d.realtime_feedback_wait_us, 0.5 * d.joint.servo.period_s * 1e6);
+  AppConfig c;
+  const ConfigResult r = parse_config(std::string(kGood) + "realtime: {feedback_wait_us: 300}\n", "j.yaml", c);
+  ASSERT_TRUE(r.ok) << r.error;
+  EXPECT_DOUBLE_EQ(c.realtime_feedback_wait_us, 300.0);
+  const std::string e = error_of(std::string(kGood) + "realtime: {feedback_wait_us: 950}\n");
+  EXPECT_NE(e.find("realtime.feedback_wait_us: 950 outside the allowed range [1, 900]"), std::string::npos) << e;
+  EXPECT_NE(error_of(std::string(kGood) + "realtime: {wait: 3}\n").find("realtime"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace dservo::app

@@ -9,8 +9,7 @@
 #include <deque>
 
 #include "dservo/app/joint_port.hpp"
-#include "dservo/app/lockstep_runner.hpp"
-#include "dservo/app/realtime_runner.hpp"
+#include "dservo/app/sync_runner.hpp"
 #include "dservo/buslink/frame_bridge.hpp"
 #include "dservo/hal/clock.h"
 #include "dservo/joint/joint.hpp"
@@ -37,6 +36,8 @@ class ScriptedBus final : public hal::CanBus {
   int64_t per_frame_ns = 1'000'000;  // the clock's advance per frame handed out
 
   int64_t stall_on_send_ns = 0;  // the node itself stalls this long in every send
+  bool timed = false;            // frames at their times on the clock (receive above)
+  uint64_t handed = 0;
 
   hal::Status send(const hal::CanFrame&, hal::Timeout) noexcept override {
     clock_.advance_ns(stall_on_send_ns);
@@ -44,6 +45,21 @@ class ScriptedBus final : public hal::CanBus {
     return hal::Status::ok;
   }
   hal::Status receive(hal::CanFrame& f, hal::Timeout t) noexcept override {
+    if (timed && !queue.empty()) {
+      // Frame i is on the bus at (i + 1) x per_frame_ns: a receive waits for it only as long
+      // as its timeout allows.
+      const hal::TimeNs due = (handed + 1) * static_cast<hal::TimeNs>(per_frame_ns);
+      const int64_t wait = due > clock_.now_ns() ? hal::elapsed_ns(due, clock_.now_ns()) : 0;
+      if (!t.is_forever() && wait > t.ns) {
+        clock_.advance_ns(t.ns);
+        return hal::Status::timeout;
+      }
+      clock_.advance_ns(wait);
+      f = queue.front();
+      queue.pop_front();
+      ++handed;
+      return hal::Status::ok;
+    }
     if (!queue.empty()) {
       clock_.advance_ns(per_frame_ns);
       f = queue.front();
@@ -94,7 +110,7 @@ TEST(RunnerLoss, NoSyncForTheConfiguredPeriodsOfTheClockIsSyncLost) {
   ASSERT_TRUE(j.init(config()).ok());
   app::JointPort<D> port(j, bus, nullptr);
   port.start();
-  app::LockstepRunner<D> runner(port, clock, app::LockstepConfig{});
+  app::SyncRunner<D> runner(port, clock, app::SyncRunnerConfig{});
   app::RunControl ctl;
   ctl.stop = &stop;
   const app::RunEnd end = runner.run(ctl);
@@ -119,7 +135,7 @@ TEST(RunnerLoss, BeforeTheFirstSyncTheNodeWaits) {
   ASSERT_TRUE(j.init(config()).ok());
   app::JointPort<D> port(j, bus, nullptr);
   port.start();
-  app::LockstepRunner<D> runner(port, clock, app::LockstepConfig{});
+  app::SyncRunner<D> runner(port, clock, app::SyncRunnerConfig{});
   app::RunControl ctl;
   ctl.stop = &stop;
   EXPECT_EQ(runner.run(ctl), app::RunEnd::kStopped);
@@ -136,7 +152,7 @@ TEST(RunnerLoss, ADisconnectedBusIsBusLostAtOnce) {
   ASSERT_TRUE(j.init(config()).ok());
   app::JointPort<D> port(j, bus, nullptr);
   port.start();
-  app::LockstepRunner<D> runner(port, clock, app::LockstepConfig{});
+  app::SyncRunner<D> runner(port, clock, app::SyncRunnerConfig{});
   EXPECT_EQ(runner.run(app::RunControl{}), app::RunEnd::kBusLost);
   EXPECT_EQ(clock.now_ns(), 3'000'000);  // no wait after the last frame
   EXPECT_EQ(j.fault(), joint::FaultKind::kBusLost);
@@ -144,12 +160,14 @@ TEST(RunnerLoss, ADisconnectedBusIsBusLostAtOnce) {
             3u);
 }
 
-// Realtime: the SYNCs of the first tick, then none; the loss is declared in the tick 50
-// periods later (the timer's cycles, on the clock).
-TEST(RunnerLoss, RealtimeNoSyncForTheConfiguredCyclesIsSyncLost) {
+// Realtime runs the same loop on the SYNC, with a short wait for feedback: the cycle is the
+// SYNC count (not the clock's periods), every stepped SYNC has its SYNC-to-command time
+// measured, and no SYNC for 50 periods of the clock is sync_lost in the cycle after the last.
+TEST(RunnerLoss, RealtimeStepsOnTheSyncAndMeasuresSyncToCommand) {
   hal::ManualClock clock;
   ScriptedBus bus(clock);
-  bus.per_frame_ns = 0;
+  bus.per_frame_ns = 3'000'000;  // a SYNC every 3 ms of the clock: the cycle counts SYNCs
+  bus.timed = true;
   queue_syncs(bus, 3);
   std::atomic<bool> stop{false};
   bus.stop = &stop;
@@ -158,13 +176,34 @@ TEST(RunnerLoss, RealtimeNoSyncForTheConfiguredCyclesIsSyncLost) {
   ASSERT_TRUE(j.init(config()).ok());
   app::JointPort<D> port(j, bus, nullptr);
   port.start();
-  app::RealtimeRunner<D> runner(port, clock);
+  app::SyncRunnerConfig rc;
+  rc.feedback_wait_ms = 0.5;
+  rc.measure_latency = true;
+  app::SyncRunner<D> runner(port, clock, rc);
   app::RunControl ctl;
   ctl.stop = &stop;
   EXPECT_EQ(runner.run(ctl), app::RunEnd::kSyncLost);
+  EXPECT_EQ(runner.cycle(), 2u);  // three SYNCs: cycles 0, 1, 2
+  EXPECT_EQ(runner.sync_to_command().samples(), 3u);
+  EXPECT_LE(runner.sync_to_command().max_ns(), 500'000);  // within the bounded wait
+  EXPECT_EQ(clock.now_ns(), 9'000'000 + 50'000'000);
   EXPECT_EQ(j.fault(), joint::FaultKind::kSyncLost);
   EXPECT_EQ(j.counters().fault_first_cycle[static_cast<std::size_t>(joint::FaultKind::kSyncLost)],
-            50u);
+            3u);
+}
+
+// Lockstep measures nothing on the clock for its steps.
+TEST(RunnerLoss, LockstepMeasuresNoLatency) {
+  hal::ManualClock clock;
+  ScriptedBus bus(clock);
+  queue_syncs(bus, 3);
+  joint::Joint<D> j;
+  ASSERT_TRUE(j.init(config()).ok());
+  app::JointPort<D> port(j, bus, nullptr);
+  port.start();
+  app::SyncRunner<D> runner(port, clock, app::SyncRunnerConfig{});
+  EXPECT_EQ(runner.run(app::RunControl{}), app::RunEnd::kSyncLost);
+  EXPECT_EQ(runner.sync_to_command().samples(), 0u);
 }
 
 // A node that was itself stalled past the timeout (here: in each of its sends) takes the
@@ -180,7 +219,7 @@ TEST(RunnerLoss, AStalledNodeTakesTheQueuedSyncsFirst) {
   port.start();
   const uint64_t sent_at_start = bus.sent;
   bus.stall_on_send_ns = 60'000'000;  // > the 50 ms SYNC timeout
-  app::LockstepRunner<D> runner(port, clock, app::LockstepConfig{});
+  app::SyncRunner<D> runner(port, clock, app::SyncRunnerConfig{});
   EXPECT_EQ(runner.run(app::RunControl{}), app::RunEnd::kSyncLost);
   EXPECT_GT(bus.sent, sent_at_start);  // the stalls happened
   EXPECT_EQ(runner.counters().sync_seen, 5u);

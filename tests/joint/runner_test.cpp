@@ -1,5 +1,5 @@
 // dservo-fw's lockstep loop stepped without a process: the runner takes the frames of an
-// in-process bus one by one (LockstepRunner::on_frame, finish_cycle), as an engine that
+// in-process bus one by one (SyncRunner::on_frame, finish_cycle), as an engine that
 // schedules the joints itself would. Against the joint stepped directly with the same drive:
 // the bus and the runner add transport only, the telemetry is the same bit for bit.
 #include <gtest/gtest.h>
@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "dservo/app/joint_port.hpp"
-#include "dservo/app/lockstep_runner.hpp"
+#include "dservo/app/sync_runner.hpp"
 #include "dservo/buslink/frame_bridge.hpp"
 #include "dservo/buslink/lockstep.hpp"
 #include "dservo/hal/bus_factory.h"
@@ -38,7 +38,7 @@ bool same(const joint::Telemetry& a, const joint::Telemetry& b) {
          a.saturated == b.saturated && a.fault == b.fault;
 }
 
-TEST(LockstepRunner, StepsAJointFrameByFrameWithoutAProcessAsTheJointAloneWould) {
+TEST(SyncRunner, StepsAJointFrameByFrameWithoutAProcessAsTheJointAloneWould) {
   const std::string bus_name = "runner-test-" + std::to_string(::getpid());
   hal::OpenResult fw_bus = hal::open_bus("inproc:" + bus_name);
   hal::OpenResult drive_bus = hal::open_bus("inproc:" + bus_name);
@@ -49,7 +49,7 @@ TEST(LockstepRunner, StepsAJointFrameByFrameWithoutAProcessAsTheJointAloneWould)
   ASSERT_TRUE(j.init(config()).ok());
   app::JointPort<D> port(j, *fw_bus.bus, nullptr);
   hal::ManualClock clock;  // the runner's clock: never read when stepped frame by frame
-  app::LockstepRunner<D> runner(port, clock, app::LockstepConfig{});
+  app::SyncRunner<D> runner(port, clock, app::SyncRunnerConfig{});
   app::RunControl ctl;
   dservo::testing::ScriptedDrive drive;
 
@@ -137,7 +137,7 @@ TEST(LockstepRunner, StepsAJointFrameByFrameWithoutAProcessAsTheJointAloneWould)
   EXPECT_EQ(port.rejected().rejected, 0u);
 }
 
-TEST(LockstepRunner, AfterAStallItDrainsToTheNewestSyncAndAnswersOnlyThatCycle) {
+TEST(SyncRunner, AfterAStallItDrainsToTheNewestSyncAndAnswersOnlyThatCycle) {
   // Three SYNCs wait when the loop comes to read (it was stopped): it answers only the newest,
   // with that cycle's counter, and counts the two it skipped.
   const std::string bus_name = "runner-drain-" + std::to_string(::getpid());
@@ -148,7 +148,7 @@ TEST(LockstepRunner, AfterAStallItDrainsToTheNewestSyncAndAnswersOnlyThatCycle) 
   ASSERT_TRUE(j.init(config()).ok());
   app::JointPort<D> port(j, *fw_bus.bus, nullptr);
   hal::PosixClock clock;
-  app::LockstepRunner<D> runner(port, clock, app::LockstepConfig{});
+  app::SyncRunner<D> runner(port, clock, app::SyncRunnerConfig{});
   port.start();
   const auto send_sync = [&](uint8_t counter) {
     dp::Frame s;

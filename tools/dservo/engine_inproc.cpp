@@ -5,7 +5,7 @@
 //     controller, the last announcement, then per cycle: begin, every frame as it comes, the end
 //     of the cycle once every controller's cycle has ended);
 //   - each joint: the configuration dservo-fw reads, Joint<S>, JointPort<S> and the
-//     LockstepRunner<S> stepped frame by frame (on_frame, finish_cycle), its telemetry writer
+//     SyncRunner<S> stepped frame by frame (on_frame, finish_cycle), its telemetry writer
 //     and summary;
 //   - InprocBus, in waves as the loopback bus on virtual time carries them: every node reacts to
 //     what the last wave gave it; what they send forms the next wave, each node's frames in
@@ -30,7 +30,7 @@
 
 #include "config.hpp"
 #include "dservo/app/joint_port.hpp"
-#include "dservo/app/lockstep_runner.hpp"
+#include "dservo/app/sync_runner.hpp"
 #include "dservo/app/summary.hpp"
 #include "dservo/app/telemetry_writer.hpp"
 #include "dservo/buslink/filters.hpp"
@@ -175,7 +175,7 @@ class FirmwareOf final : public Firmware {
 
   void start() override { port_.start(); }
 
-  // As LockstepRunner::run: after a new SYNC every frame already there is the cycle's; without
+  // As SyncRunner::run: after a new SYNC every frame already there is the cycle's; without
   // the drive's TPDO1 of the cycle among them the joint waits for it (a newer SYNC meanwhile
   // is the cycle it answers).
   void receive(const std::vector<Delivery>& frames) override {
@@ -220,8 +220,8 @@ class FirmwareOf final : public Firmware {
     runner_.finish_cycle(ctl_);
     pending_ = false;
   }
-  static app::LockstepConfig lockstep_config(const app::AppConfig& c) {
-    app::LockstepConfig lc;
+  static app::SyncRunnerConfig lockstep_config(const app::AppConfig& c) {
+    app::SyncRunnerConfig lc;
     lc.feedback_wait_ms = c.lockstep_feedback_wait_ms;
     lc.sync_overflow = static_cast<uint32_t>(c.sync_overflow);
     return lc;
@@ -233,7 +233,7 @@ class FirmwareOf final : public Firmware {
   app::TelemetryWriter telemetry_;
   Endpoint endpoint_;
   app::JointPort<S> port_;
-  app::LockstepRunner<S> runner_;
+  app::SyncRunner<S> runner_;
   app::RunControl ctl_{};  // nothing stops it early, no fault reset from outside
   bool pending_ = false;   // a new SYNC came and the cycle is not stepped yet
   bool fed_ = false;       // the drive's TPDO1 came after it

@@ -1,6 +1,6 @@
 // `dservo run --engine inproc`: the whole lockstep system in this one process and thread. The
 // simulator's core (SimCore: the plant and one emulated drive per driven joint), every joint's
-// firmware (Joint<S> behind the same JointPort and LockstepRunner that dservo-fw runs), and a
+// firmware (Joint<S> behind the same JointPort and SyncRunner that dservo-fw runs), and a
 // bus (InprocBus, engine_inproc.cpp) that does what the loopback bus on virtual time does: each
 // node's frames in the order it sent them, arbitrated among the nodes by identifier, every
 // frame seen by every other node in that one order, the firmware's acceptance filters applied.

@@ -45,11 +45,18 @@ struct EmcyRecord {
 struct JointResult {
   int joint = 0;
   double max_abs_error_rad = 0, rms_error_rad = 0, final_error_rad = 0, peak_voltage_V = 0;
-  long deadline_misses = 0;      // the firmware's own timer overruns (real time)
+  long deadline_misses = 0;      // SYNCs the firmware never answered (newer ones were waiting)
   long frames_rejected = 0;      // by the firmware and by its drive
   long late_commands = 0;        // real time: cycles the drive had no new command (simulator)
   long missed_cycles = 0;        // lockstep: cycles closed at the deadline without the command (simulator)
   long joint_missed_cycles = 0;  // SYNCs the firmware skipped (its summary's missed_cycles, where given)
+  // Real time: microseconds from the firmware taking a cycle's SYNC to its command sent (its
+  // summary's sync_to_command_us; the quantiles are upper edges of 10 us buckets). 0 samples in
+  // lockstep.
+  struct SyncToCommand {
+    long samples = 0;
+    double p50_upper_us = 0, p99_upper_us = 0, max_us = 0;
+  } sync_to_command;
   std::vector<FaultRecord> faults;
   std::vector<EmcyRecord> emcy;
   int final_drive_state = -1;  // CiA 402 state code at the end (4: Operation enabled); -1 not known

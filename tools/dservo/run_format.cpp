@@ -40,6 +40,13 @@ std::string format_table(const RunResult& r) {
                      j.late_commands, std::max(j.missed_cycles, j.joint_missed_cycles), j.frames_rejected, emcy_in_run(j),
                      end_cell(j), faults_cell(j));
   }
+  for (const JointResult& j : r.joints) {
+    const JointResult::SyncToCommand& l = j.sync_to_command;
+    if (l.samples > 0) {
+      t += fmt::format("joint {}: SYNC to command p50 <= {:.0f} us, p99 <= {:.0f} us, max {:.1f} us ({} cycles)\n", j.joint,
+                       l.p50_upper_us, l.p99_upper_us, l.max_us, l.samples);
+    }
+  }
   t += fmt::format("bus {} ({}): {} frames per cycle, worst case {} bit times, {:.1f}% of the cycle at the configured bitrate\n",
                    r.bus, r.mode, r.frames_per_cycle, r.bus_bits_per_cycle, r.bus_load_percent);
   if (r.real_time_factor > 0) t += fmt::format("{} cycles, real-time factor {:.2f}\n", r.cycles, r.real_time_factor);
@@ -85,6 +92,12 @@ nlohmann::json to_json(const RunResult& r) {
     o["late_commands"] = x.late_commands;
     o["missed_cycles"] = x.missed_cycles;
     o["joint_missed_cycles"] = x.joint_missed_cycles;
+    if (x.sync_to_command.samples > 0) {
+      o["sync_to_command_us"] = nlohmann::ordered_json{{"samples", x.sync_to_command.samples},
+                                                       {"p50_upper", x.sync_to_command.p50_upper_us},
+                                                       {"p99_upper", x.sync_to_command.p99_upper_us},
+                                                       {"max", x.sync_to_command.max_us}};
+    }
     o["faults"] = nlohmann::json::array();
     for (const FaultRecord& f : x.faults) {
       nlohmann::ordered_json fo;

@@ -279,6 +279,13 @@ void collect_results(const Scenario& s, RunResult& result) {
     const nlohmann::json fw = r.firmware_summary ? fw_read : nlohmann::json::object();
     r.deadline_misses = fw.value("deadline_misses", 0L);
     r.joint_missed_cycles = fw.contains("missed_cycles") ? count_of(fw["missed_cycles"]) : 0;
+    if (fw.contains("sync_to_command_us") && fw["sync_to_command_us"].is_object()) {
+      const nlohmann::json& l = fw["sync_to_command_us"];
+      r.sync_to_command.samples = l.value("samples", 0L);
+      r.sync_to_command.p50_upper_us = l.value("p50_upper", 0.0);
+      r.sync_to_command.p99_upper_us = l.value("p99_upper", 0.0);
+      r.sync_to_command.max_us = l.value("max", 0.0);
+    }
     r.final_fault = fw.value("final_fault", std::string());
     r.final_phase = fw.value("final_phase", std::string());
     if (fw.contains("frames_rejected")) r.frames_rejected = count_of(fw["frames_rejected"]);

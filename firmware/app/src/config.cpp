@@ -289,6 +289,7 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
             "e2e_max_delta",
             "trajectory",
             "lockstep",
+            "realtime",
             "autostart",
             "scalar",
             "supervision",
@@ -509,6 +510,17 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
       a.lockstep_feedback_wait_ms =
           r.number(ls, "lockstep", "feedback_wait_ms", 1, 10000, "ms", 100.0);
       a.sync_overflow = static_cast<int>(r.integer(ls, "lockstep", "sync_overflow", 2, 240, 240));
+    }
+    // Realtime: the drive's TPDO1 follows the SYNC within a few frame times, and the answer
+    // must reach the drive before its next SYNC: the wait is bounded by part of the period.
+    const double period_us = c.servo.period_s * 1e6;
+    a.realtime_feedback_wait_us = 0.5 * period_us;
+    if (root["realtime"]) {
+      const YAML::Node rt = root["realtime"];
+      r.keys(rt, "realtime", {"feedback_wait_us"});
+      a.realtime_feedback_wait_us =
+          r.number(rt, "realtime", "feedback_wait_us", 1, 0.9 * period_us,
+                   "us (at most 90 % of period_s)", 0.5 * period_us);
     }
     read_supervision(r, root, c);
     c.disturbance_Nm = a.disturbance_Nm.empty() ? nullptr : a.disturbance_Nm.data();

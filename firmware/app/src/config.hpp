@@ -70,6 +70,7 @@ struct AppConfig {
   std::string disturbance_file;
   double lockstep_feedback_wait_ms = 100;  // bounded wait for this cycle's feedback after SYNC
   int sync_overflow = 240;                 // the SYNC producer's counter overflow (0x1019)
+  double realtime_feedback_wait_us = 500;   // realtime: bounded wait for feedback after SYNC
   std::string source;                      // the file it came from
   std::string scalar = "double";           // the control law's scalar set: double, float, fixed
 };

@@ -11,8 +11,7 @@
 #include "config.hpp"
 #include "dservo/app/alloc_count.hpp"
 #include "dservo/app/joint_port.hpp"
-#include "dservo/app/lockstep_runner.hpp"
-#include "dservo/app/realtime_runner.hpp"
+#include "dservo/app/sync_runner.hpp"
 #include "dservo/app/summary.hpp"
 #include "dservo/app/telemetry_writer.hpp"
 #include "dservo/buslink/filters.hpp"
@@ -56,17 +55,16 @@ class FwRun {
     app::RunControl ctl{&g_stop, &g_fault_reset, opt_.max_cycles};
     allocations_.start();  // from here on, nothing may allocate
     port_.start();
-    if (opt_.lockstep) {
-      app::LockstepConfig lc;
-      lc.feedback_wait_ms = cfg_.lockstep_feedback_wait_ms;
-      lc.sync_overflow = static_cast<uint32_t>(cfg_.sync_overflow);
-      app::LockstepRunner<S> loop(port_, clock_, lc);
-      end_ = loop.run(ctl);
-    } else {
-      app::RealtimeRunner<S> loop(port_, clock_);
-      end_ = loop.run(ctl);
-      wake_ = loop.wake_latency();  // realtime only: the loop's wake-up latency
-    }
+    // One loop for both modes, on the SYNC (sync_runner.hpp); they differ in the bound on
+    // the wait for the drive's feedback and in what is measured.
+    app::SyncRunnerConfig lc;
+    lc.sync_overflow = static_cast<uint32_t>(cfg_.sync_overflow);
+    lc.feedback_wait_ms =
+        opt_.lockstep ? cfg_.lockstep_feedback_wait_ms : cfg_.realtime_feedback_wait_us / 1000.0;
+    lc.measure_latency = !opt_.lockstep;
+    app::SyncRunner<S> loop(port_, clock_, lc);
+    end_ = loop.run(ctl);
+    latency_ = loop.sync_to_command();
     // Orderly stop: disable the drive (controlword 0, zero command), then report.
     final_reaction_ = joint_.reaction();
     port_.shut_down();
@@ -86,7 +84,7 @@ class FwRun {
     end.peaks.feedback_window_bad = j.feedback_window_peak();
     end.run_end = app::to_string(end_);
     app::write_summary(app::make_summary(cfg_.joint, opt_.lockstep, j.counters(), end,
-                                         port_.stats(), wake_, allocations_.count()),
+                                         port_.stats(), latency_, allocations_.count()),
                        path);
     char line[256];
     if (buslink::describe(port_.rejected(), line, sizeof line) > 0) {
@@ -120,7 +118,7 @@ class FwRun {
   joint::Joint<S> joint_;
   app::TelemetryWriter telemetry_;
   app::JointPort<S> port_;
-  hal::LatencyStats wake_{};
+  hal::LatencyStats latency_{};  // realtime: SYNC to command (sync_runner.hpp)
   alloc_count::Window allocations_;
   app::RunEnd end_ = app::RunEnd::kStopped;
   joint::ReactionState final_reaction_ = joint::ReactionState::kNone;

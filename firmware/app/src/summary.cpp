@@ -19,7 +19,7 @@ double three_decimals(double us) {
 }  // namespace
 
 FwSummary make_summary(const joint::JointConfig& cfg, bool lockstep, const joint::Counters& c,
-                       const FwEnd& end, const RunStats& stats, const hal::LatencyStats& wake,
+                       const FwEnd& end, const RunStats& stats, const hal::LatencyStats& latency,
                        long allocations) {
   FwSummary s;
   s.joint = cfg.joint;
@@ -84,12 +84,13 @@ FwSummary make_summary(const joint::JointConfig& cfg, bool lockstep, const joint
   s.rms_error_rad = stats.rms_e_rad();
   s.final_error_rad = stats.final_e_rad;
   s.peak_voltage_V = stats.peak_v_V;
-  s.wake_latency_us.samples = wake.samples();
-  s.wake_latency_us.min = three_decimals(static_cast<double>(wake.min_ns()) / 1e3);
-  s.wake_latency_us.mean = three_decimals(wake.mean_ns() / 1e3);
-  s.wake_latency_us.p99_upper =
-      three_decimals(static_cast<double>(wake.quantile_upper_ns(0.99)) / 1e3);
-  s.wake_latency_us.max = three_decimals(static_cast<double>(wake.max_ns()) / 1e3);
+  FwSummary::Latency& l = s.sync_to_command_us;
+  l.samples = latency.samples();
+  l.min = three_decimals(static_cast<double>(latency.min_ns()) / 1e3);
+  l.mean = three_decimals(latency.mean_ns() / 1e3);
+  l.p50_upper = three_decimals(static_cast<double>(latency.quantile_upper_ns(0.5)) / 1e3);
+  l.p99_upper = three_decimals(static_cast<double>(latency.quantile_upper_ns(0.99)) / 1e3);
+  l.max = three_decimals(static_cast<double>(latency.max_ns()) / 1e3);
   return s;
 }
 
@@ -128,7 +129,7 @@ std::string summary_json(const FwSummary& s) {
   const FwSummary::Peaks& p = s.supervision_peaks;
   const FwSummary::Rejected& r = s.frames_rejected;
   const FwSummary::Feedback& f = s.feedback;
-  const FwSummary::WakeLatency& w = s.wake_latency_us;
+  const FwSummary::Latency& w = s.sync_to_command_us;
   ordered_json j;
   j["joint"] = s.joint;
   j["controller_node_id"] = s.controller_node_id;
@@ -188,11 +189,9 @@ std::string summary_json(const FwSummary& s) {
                             {"frozen_velocity_limit_counts", p.frozen_velocity_limit_counts},
                             {"feedback_window_bad", p.feedback_window_bad},
                             {"feedback_window_bad_max", p.feedback_window_bad_max}};
-  j["wake_latency_us"] = {{"samples", w.samples},
-                          {"min", w.min},
-                          {"mean", w.mean},
-                          {"p99_upper", w.p99_upper},
-                          {"max", w.max}};
+  j["sync_to_command_us"] = {{"samples", w.samples},   {"min", w.min},
+                             {"mean", w.mean},         {"p50_upper", w.p50_upper},
+                             {"p99_upper", w.p99_upper}, {"max", w.max}};
   return j.dump(2) + "\n";
 }
 

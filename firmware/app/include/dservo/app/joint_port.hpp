@@ -1,7 +1,7 @@
 // One joint on a bus: the frames received for the coming step (in bus order), the step, the
 // joint's frames sent in the order it made them (RPDO1 last: rule 2 of the bus contract,
 // firmware/buslink/include/dservo/buslink/lockstep.hpp), the cycle's statistics and telemetry
-// row. What both runners (lockstep_runner.hpp, realtime_runner.hpp) share; it owns no thread
+// row. What the runner (sync_runner.hpp) and the in-process engine drive; it owns no thread
 // and no clock, and allocates nothing after construction.
 #pragma once
 

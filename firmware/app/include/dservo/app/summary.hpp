@@ -51,11 +51,13 @@ struct FwSummary {
   uint32_t commands_sent = 0, boot_ups = 0, nmt_commands = 0, drive_emcy = 0;
   long allocations_after_start = 0;
   double max_abs_error_rad = 0, rms_error_rad = 0, final_error_rad = 0, peak_voltage_V = 0;
-  // Realtime: the loop's wake-up latency in microseconds (lockstep: no samples, all 0).
-  struct WakeLatency {
+  // Realtime: per cycle, microseconds from taking the SYNC to the sent command (RPDO1), the
+  // wait for the drive's TPDO1 included (sync_runner.hpp); the quantiles are upper edges of
+  // 10 us buckets. Lockstep: no samples, all 0 (nothing there reads the clock for a step).
+  struct Latency {
     uint64_t samples = 0;
-    double min = 0, mean = 0, p99_upper = 0, max = 0;
-  } wake_latency_us;
+    double min = 0, mean = 0, p50_upper = 0, p99_upper = 0, max = 0;
+  } sync_to_command_us;
 };
 
 // How the joint ended its run, beyond its counters.
@@ -69,9 +71,9 @@ struct FwEnd {
 };
 
 // The summary of a joint's run from its counters, its end, its run statistics and the loop's
-// latency.
+// SYNC-to-command latency.
 FwSummary make_summary(const joint::JointConfig& cfg, bool lockstep, const joint::Counters& c,
-                       const FwEnd& end, const RunStats& stats, const hal::LatencyStats& wake,
+                       const FwEnd& end, const RunStats& stats, const hal::LatencyStats& latency,
                        long allocations);
 
 std::string summary_json(const FwSummary& s);

@@ -1,13 +1,23 @@
-// dservo-fw's lockstep loop (rule 2 of the bus contract, firmware/buslink/include/dservo/buslink/
-// lockstep.hpp): cycle k begins with the k-th SYNC period since the first SYNC (SyncClock).
-// Frames that came before the SYNC belong to this cycle; after the SYNC, if feedback is due,
-// the wait for the drive's TPDO1 is bounded; then one step, and the frames go out with RPDO1
-// last, bound to the cycle's SYNC counter. The loop never falls behind: after a SYNC it first
-// takes every frame already waiting; when newer SYNCs are among them (the process was stopped,
-// e.g. SIGSTOP, or starved), it answers only the newest, and the cycles it skipped are counted
-// (skipped_cycles, and as missed deadlines of the step, the summary's deadline_misses). Before its
-// first SYNC the node announces itself (heartbeat, every 100 ms of the clock) so that a SYNC
-// producer started later learns of it and begins.
+// dservo-fw's loop, the same in both modes: the SYNC is the one time base (rule 2 of the bus
+// contract, firmware/buslink/include/dservo/buslink/lockstep.hpp). Cycle k begins with the k-th
+// SYNC period since the first SYNC (SyncClock: the counter's wrap included), and nothing else
+// starts a step: no timer of the node's own runs the loop. Frames that came before the SYNC
+// belong to this cycle; after the SYNC, if feedback is due, the wait for the drive's TPDO1 is
+// bounded; then one step, and the frames go out with RPDO1 last, bound to the cycle's SYNC
+// counter. The loop never falls behind: after a SYNC it first takes every frame already waiting;
+// when newer SYNCs are among them (the process was stopped, e.g. SIGSTOP, or starved), it
+// answers only the newest, and the cycles it skipped are counted (skipped_cycles, and as missed
+// deadlines of the step, the summary's deadline_misses). Before its first SYNC the node
+// announces itself (heartbeat, every 100 ms of the clock) so that a SYNC producer started later
+// learns of it and begins.
+//
+// The two modes differ in the bound on the wait for feedback and in what is measured:
+//   lockstep  the SYNC producer holds time until every command came, so the wait is long
+//             (feedback_wait_ms, 100 ms by default) and only a dead drive reaches it; nothing
+//             reads the clock for the step itself (byte-identical telemetry run to run);
+//   realtime  the SYNC producer runs on its own periodic timer, so the answer must reach the
+//             drive before the next SYNC: the wait is a fraction of the period, and the time
+//             from taking the SYNC to the sent RPDO1 is measured (sync_to_command latency).
 //
 // The loop over a hal::CanBus and a hal::Clock (run()); a caller with its own scheduling can
 // drive the same logic frame by frame (on_frame(), then finish_cycle()).
@@ -27,16 +37,18 @@
 #include "dservo/buslink/lockstep.hpp"
 #include "dservo/buslink/sync_clock.hpp"
 #include "dservo/hal/clock.h"
+#include "dservo/hal/periodic_timer.h"
 #include "dservo/protocol/nmt.hpp"
 
 namespace dservo::app {
 
-struct LockstepConfig {
+struct SyncRunnerConfig {
   double feedback_wait_ms = 100;  // bounded wait for this cycle's feedback after SYNC
   uint32_t sync_overflow = protocol::sync::kMaxOverflow;  // the SYNC producer's 0x1019
+  bool measure_latency = false;   // realtime: time from taking the SYNC to the sent RPDO1
 };
 
-struct LockstepCounters {
+struct SyncRunnerCounters {
   uint64_t sync_seen = 0;               // SYNC frames (duplicates included)
   uint64_t sync_timeouts = 0;           // receive calls that gave no frame
   uint64_t feedback_waits_expired = 0;  // cycles stepped without the drive's TPDO1
@@ -44,9 +56,9 @@ struct LockstepCounters {
 };
 
 template <class S>
-class LockstepRunner {
+class SyncRunner {
  public:
-  LockstepRunner(JointPort<S>& port, hal::Clock& clock, const LockstepConfig& c)
+  SyncRunner(JointPort<S>& port, hal::Clock& clock, const SyncRunnerConfig& c)
       : port_(port), clock_(clock), cfg_(c), sync_(c.sync_overflow) {}
 
   // Runs until stopped, `ctl.max_cycles` steps, the SYNC is lost or the bus goes away.
@@ -82,12 +94,14 @@ class LockstepRunner {
       protocol::Frame f;
       if (!port_.to_protocol(h, f)) continue;
       if (!on_frame(f)) continue;
+      const hal::TimeNs sync_taken = clock_.now_ns();
       const bool fed = drain();
       last_sync = clock_.now_ns();  // the newest SYNC taken, drained ones included
       if (!fed && port_.joint().expects_feedback() && !wait_feedback(ctl)) {
         return lose(RunEnd::kBusLost);
       }
       finish_cycle(ctl);
+      if (cfg_.measure_latency) latency_.add(hal::elapsed_ns(clock_.now_ns(), sync_taken));
     }
   }
 
@@ -113,7 +127,10 @@ class LockstepRunner {
     answered_ = true;
   }
   uint32_t cycle() const { return sync_.cycle(); }
-  const LockstepCounters& counters() const { return counters_; }
+  const SyncRunnerCounters& counters() const { return counters_; }
+  // Realtime (measure_latency): per stepped cycle, from taking its SYNC off the bus to the
+  // step's frames handed to the bus (RPDO1 the last of them); 10 us buckets. Lockstep: empty.
+  const hal::LatencyStats& sync_to_command() const { return latency_; }
 
  private:
   static constexpr int64_t kAnnounce_ns = 100'000'000;
@@ -189,9 +206,10 @@ class LockstepRunner {
 
   JointPort<S>& port_;
   hal::Clock& clock_;
-  LockstepConfig cfg_;
+  SyncRunnerConfig cfg_;
   buslink::SyncClock sync_;
-  LockstepCounters counters_{};
+  SyncRunnerCounters counters_{};
+  hal::LatencyStats latency_{};
   uint32_t last_answered_ = 0;  // the cycle of the last step
   bool answered_ = false;
 };
