@@ -55,7 +55,8 @@ class Row:
     "plant-position": the injection is the first cycle the joint's TRUE speed / angle
     (plant.csv) is beyond `limit` (the limit the scenario gives its firmware).
     not_silent: the bus-fault bound (below). needs: what the row waits for.
-    names_joint: `dservo run` must name the joint among its problems. sdo_refused: the SDO
+    names_joint: `dservo run` must name the joint among its problems; says: and say this of it
+    (a text in one of that joint's problem lines). sdo_refused: the SDO
     writes the joint's drive must have refused in motion (abort 0x08000022: sim-summary.json's
     count and the answers in candump.log). true_error_vs_clean: bound on the joint's TRUE
     tracking error (max |q_d - q| of telemetry.csv's q_d against plant.csv's q) as a ratio of
@@ -65,7 +66,7 @@ class Row:
     def __init__(self, name, what, kind, joint, expect_status, scenario=DEFAULT, target=None, at_cycle=0,
                  pause_s=0.0, cycle=None, fault_kinds=(), detect_max=None, excursion_max_rad=None,
                  ended_disabled=None, error_max_rad=None, lag_max=None, needs=None, bus_rule=None, not_silent=False, limit=None, drift_max_rad=None,
-                 early_ok=False, names_joint=False, sdo_refused=None, true_error_vs_clean=None):
+                 early_ok=False, names_joint=False, sdo_refused=None, true_error_vs_clean=None, says=None):
         self.name, self.what, self.kind, self.joint = name, what, kind, joint
         self.expect_status, self.scenario, self.target, self.at_cycle = expect_status, scenario, target, at_cycle
         self.pause_s, self.cycle, self.fault_kinds = pause_s, cycle, tuple(fault_kinds)
@@ -75,6 +76,7 @@ class Row:
         self.drift_max_rad = drift_max_rad
         self.early_ok = early_ok
         self.names_joint, self.sdo_refused, self.true_error_vs_clean = names_joint, sdo_refused, true_error_vs_clean
+        self.says = says
 
 
 def f(name):
@@ -150,7 +152,8 @@ ROWS = [
     # held <= 3 mrad (rejoining the trajectory would move it by hundreds of mrad).
     *[Row(f"nmt-reset-all-joint{j}", f"a broadcast NMT reset node (000#8100) by another node in cycle 800; joint {j}", "scenario", j, 3,
           scenario=f("nmt-reset-all.yaml"), fault_kinds=("feedback_missing", "drive_reset", "drive_heartbeat"), cycle=800,
-          detect_max=5, names_joint=True, excursion_max_rad=2 * 1.9 * 0.020, drift_max_rad=3e-3) for j in (1, 2, 3)],
+          detect_max=5, names_joint=True, says="its stop began with an NMT reset node (0x81) at cycle 800",
+          excursion_max_rad=2 * 1.9 * 0.020, drift_max_rad=3e-3) for j in (1, 2, 3)],
     # An SDO write of 0x2012 (the voltage resolution: 10x the commands) to joint 2's drive in
     # Operation enabled mid-move: refused with 0x08000022, counted, and the motion unchanged.
     Row("sdo-write-in-motion", "an SDO write of 0x2012 (1000 -> 100 uV per LSB) to joint 2's drive in cycle 800, mid-move", "scenario", 2, 0,
@@ -505,6 +508,9 @@ def check(row, res):
             bad.append(f"max |e| {e} rad > {row.error_max_rad:.6g} rad")
     if row.names_joint and not any(p.startswith(f"joint {row.joint}:") for p in res["json"].get("outcome", {}).get("problems", [])):
         bad.append(f"dservo run did not name joint {row.joint} among its problems")
+    if row.says and not any(p.startswith(f"joint {row.joint}:") and row.says in p
+                            for p in res["json"].get("outcome", {}).get("problems", [])):
+        bad.append(f"dservo run did not say of joint {row.joint}: {row.says}")
     if row.sdo_refused is not None and (res["sdo_refused"] != row.sdo_refused or res["sdo_aborts"] != row.sdo_refused):
         bad.append(f"SDO writes refused in motion: counted {res['sdo_refused']}, 0x08000022 answers {res['sdo_aborts']} (expected {row.sdo_refused})")
     if row.true_error_vs_clean is not None:

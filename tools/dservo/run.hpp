@@ -58,6 +58,10 @@ struct JointResult {
     double p50_upper_us = 0, p99_upper_us = 0, max_us = 0;
   } sync_to_command;
   std::vector<FaultRecord> faults;
+  // Stops the firmware began because an NMT command came ("NMT reset node (0x81) at cycle 800:
+  // a controlled stop, escalated by feedback_missing at cycle 805"), from its summary's stops:
+  // the why behind the faults that follow.
+  std::vector<std::string> nmt_stops;
   std::vector<EmcyRecord> emcy;
   int final_drive_state = -1;  // CiA 402 state code at the end (4: Operation enabled); -1 not known
   bool ended_disabled = false;

@@ -46,6 +46,7 @@ Outcome judge(const Scenario& s, const RunResult& r) {
     }
     const bool fault_expected = !mine.empty();
     const std::string who = fmt::format("joint {}", j.joint);
+    bool reported = false;
     for (const FaultRecord& f : j.faults) {
       if (f.after_run) continue;
       bool explained = false;
@@ -56,7 +57,12 @@ Outcome judge(const Scenario& s, const RunResult& r) {
       if (!explained) {
         o.problems.push_back(fmt::format("{}: {} {} at {}{}", who, f.source == "drive" ? "its drive faulted:" : "fault", f.kind,
                                          cycle_text(f.first_cycle), x.faults.empty() ? "" : " (not expected)"));
+        reported = true;
       }
+    }
+    // What began it, where the firmware knows: an NMT command from another node.
+    if (reported) {
+      for (const std::string& n : j.nmt_stops) o.problems.push_back(fmt::format("{}: its stop began with an {}", who, n));
     }
     for (const ExpectedFault* e : mine) {
       long first = -1;

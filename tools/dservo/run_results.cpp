@@ -102,6 +102,29 @@ FirmwareTrace read_firmware_trace(const fs::path& csv) {
   return t;
 }
 
+// The summary's stops whose cause is an NMT command, each in a sentence.
+std::vector<std::string> nmt_stops(const nlohmann::json& fw) {
+  std::vector<std::string> out;
+  if (!fw.contains("stops") || !fw["stops"].is_array()) return out;
+  for (const auto& s : fw["stops"]) {
+    if (!s.is_object() || s.value("cause", std::string()) != "nmt") continue;
+    const int cs = s.value("nmt_command", 0);
+    const char* what = cs == 0x02 ? "stop" : cs == 0x80 ? "enter pre-operational" : cs == 0x81 ? "reset node"
+                     : cs == 0x82 ? "reset communication" : "command";
+    std::string t = fmt::format("NMT {} (0x{:02X}) at cycle {}: {}", what, cs, s.value("cycle", -1L),
+                                s.value("reaction", std::string()) == "ss1" ? "a controlled stop" : "torque off at once");
+    const std::string outcome = s.value("outcome", std::string());
+    if (outcome == "escalated") {
+      t += fmt::format(", escalated to torque off by {} at cycle {}", s.value("escalated_by", std::string("?")),
+                       s.value("end_cycle", -1L));
+    } else if (!outcome.empty() && outcome != "immediate") {
+      t += fmt::format(", ended {} at cycle {}", outcome, s.value("end_cycle", -1L));
+    }
+    out.push_back(t);
+  }
+  return out;
+}
+
 // The joint's own faults from its firmware's summary: `faults_by_kind` {kind: count, or
 // {count, first_cycle}}, the first cycle else from `fault_first_cycle` {kind: cycle}, else from
 // the telemetry; `final_fault` if it is not among them.
@@ -290,6 +313,7 @@ void collect_results(const Scenario& s, RunResult& result) {
     r.final_phase = fw.value("final_phase", std::string());
     if (fw.contains("frames_rejected")) r.frames_rejected = count_of(fw["frames_rejected"]);
     r.faults = firmware_faults(fw, trace);
+    r.nmt_stops = nmt_stops(fw);
     const nlohmann::json* sj = nullptr;
     if (sim_summary.contains("joints") && sim_summary["joints"].is_array()) {
       for (const auto& x : sim_summary["joints"]) {
