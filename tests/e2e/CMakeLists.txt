@@ -39,3 +39,9 @@ foreach(path ${_engine_scenarios} ${_engine_fault_scenarios})
                    --work ${CMAKE_CURRENT_BINARY_DIR}/engines/${name})
   set_tests_properties(${name} PROPERTIES LABELS integration TIMEOUT 900 SKIP_RETURN_CODE 77)
 endforeach()
+
+# `dservo sweep` against `dservo run` of each run's own scenario file.
+dservo_add_test(sweep_e2e_tests integration SOURCES sweep_e2e_test.cpp LIBS nlohmann_json::nlohmann_json TIMEOUT 300)
+target_compile_definitions(sweep_e2e_tests PRIVATE DSERVO_TOOL="$<TARGET_FILE:dservo>" DSERVO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_include_directories(sweep_e2e_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
+add_dependencies(sweep_e2e_tests dservo)

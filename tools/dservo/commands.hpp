@@ -14,5 +14,6 @@ Runner add_design_command(CLI::App& app);
 Runner add_plan_command(CLI::App& app);
 Runner add_run_command(CLI::App& app);
 Runner add_plot_command(CLI::App& app);
+Runner add_sweep_command(CLI::App& app);
 
 }  // namespace dservo::tools

@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   add(&dservo::tools::add_plan_command);
   add(&dservo::tools::add_run_command);
   add(&dservo::tools::add_plot_command);
+  add(&dservo::tools::add_sweep_command);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

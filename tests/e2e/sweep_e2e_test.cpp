@@ -1,0 +1,147 @@
+// integration tier: `dservo sweep` as a user runs it, against `dservo run` of each run's own
+// scenario file (the independent truth: the single run). Short runs (0.8 s of the default
+// PUMA scenario), two at a time.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "run_command.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using Result = dservo::test::CommandResult;
+using Row = std::map<std::string, std::string>;
+
+const std::string kScenarios = std::string(DSERVO_SOURCE_DIR) + "/host_sim/scenarios/";
+const std::string kFaultScenarios = std::string(DSERVO_SOURCE_DIR) + "/tests/faults/scenarios/";
+
+Result dservo(const std::string& args) { return dservo::test::run_command(std::string(DSERVO_TOOL) + " " + args); }
+
+fs::path fresh(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("dservo-sweep-e2e-" + name);
+  fs::remove_all(d);
+  return d;
+}
+
+std::vector<std::string> split(const std::string& line) {
+  std::vector<std::string> out;
+  std::stringstream ss(line);
+  std::string f;
+  while (std::getline(ss, f, ',')) out.push_back(f);
+  if (!line.empty() && line.back() == ',') out.emplace_back();
+  return out;
+}
+
+std::vector<Row> read_csv(const fs::path& p) {
+  std::ifstream in(p);
+  std::string line;
+  std::getline(in, line);
+  const auto header = split(line);
+  std::vector<Row> rows;
+  while (std::getline(in, line)) {
+    const auto cells = split(line);
+    Row r;
+    for (std::size_t i = 0; i < header.size(); ++i) r[header[i]] = i < cells.size() ? cells[i] : "";
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+// The single run of a sweep run's scenario file, as `dservo run --json` reports it.
+nlohmann::json single_run(const fs::path& scenario, const fs::path& out, int* status) {
+  // stdout only: the outcome lines go to stderr.
+  const std::string cmd = std::string(DSERVO_TOOL) + " run '" + scenario.string() + "' --engine inproc --json --no-plot --quiet --out '" +
+                          out.string() + "' 2>/dev/null";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string text;
+  char buf[4096];
+  std::size_t n = 0;
+  while (p != nullptr && (n = fread(buf, 1, sizeof buf, p)) > 0) text.append(buf, n);
+  const int st = p != nullptr ? pclose(p) : -1;
+  *status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return nlohmann::json::parse(text);
+}
+
+// Every number of the row is the single run's, exactly (the CSV holds 17 digits).
+void expect_row_is_the_single_run(const Row& row, const fs::path& sweep_dir, const fs::path& single_dir) {
+  int status = -1;
+  const nlohmann::json j = single_run(sweep_dir / "runs" / row.at("run") / "scenario.yaml", single_dir / row.at("run"), &status);
+  EXPECT_EQ(row.at("exit_status"), std::to_string(status));
+  std::string faults;
+  for (const auto& x : j.at("joints")) {
+    const std::string p = "J" + std::to_string(x.at("joint").get<int>()) + "_";
+    EXPECT_EQ(std::stod(row.at(p + "max_abs_error_rad")), x.at("max_abs_error_rad").get<double>()) << p;
+    EXPECT_EQ(std::stod(row.at(p + "rms_error_rad")), x.at("rms_error_rad").get<double>()) << p;
+    EXPECT_EQ(std::stod(row.at(p + "final_error_rad")), x.at("final_error_rad").get<double>()) << p;
+    EXPECT_EQ(std::stod(row.at(p + "peak_voltage_V")), x.at("peak_voltage_V").get<double>()) << p;
+    for (const auto& f : x.at("faults")) {
+      if (f.at("after_run").get<bool>()) continue;
+      faults += (faults.empty() ? "" : " ") + p.substr(0, p.size() - 1) + ":" + f.at("kind").get<std::string>() + "@" +
+                std::to_string(f.at("first_cycle").get<long>());
+    }
+  }
+  EXPECT_EQ(row.at("faults"), faults);
+}
+
+TEST(SweepEndToEnd, RowsAreTheSingleRunsAndTheOverrideChangesThem) {
+  const fs::path d = fresh("xr");
+  const Result r = dservo("sweep '" + kScenarios + "puma560-scheme3-ff.yaml' --set duration_s=0.8 --set controller.X_R_ratio=2,16 --jobs 2 --out '" +
+                          d.string() + "'");
+  ASSERT_EQ(r.status, 0) << r.out;
+  EXPECT_NE(r.out.find("2 runs (2 clean, 0 with a joint fault, 0 crashed, 0 not run), 2 jobs"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("1.6 scenario-seconds in"), std::string::npos) << r.out;
+  const auto rows = read_csv(d / "sweep.csv");
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[0].at("run"), "0000");
+  EXPECT_EQ(rows[0].at("controller.X_R_ratio"), "2");
+  EXPECT_EQ(rows[1].at("controller.X_R_ratio"), "16");
+  for (const Row& row : rows) expect_row_is_the_single_run(row, d, fresh("xr-single"));
+  // The override reached the firmware: X_R 8 times larger, and a different tracking error on
+  // every joint (an ignored override would give the same run twice). Not smaller: at 16 the
+  // gains drive the amplifier into its limit on this move (peak voltage 10 V).
+  for (const char* j : {"J1", "J2", "J3"}) {
+    const std::string p = std::string(j) + "_";
+    EXPECT_NEAR(std::stod(rows[1].at(p + "X_R")) / std::stod(rows[0].at(p + "X_R")), 8.0, 1e-9) << j;
+    EXPECT_NE(rows[0].at(p + "max_abs_error_rad"), rows[1].at(p + "max_abs_error_rad")) << j;
+  }
+}
+
+TEST(SweepEndToEnd, AFaultingRunIsARowWithItsFaultNotAFailure) {
+  const fs::path d = fresh("stall");
+  const Result r = dservo("sweep '" + kFaultScenarios + "stall.yaml' --set duration_s=0.8 --set faults.stall.cycle=300,500 --jobs 2 --out '" +
+                          d.string() + "'");
+  ASSERT_EQ(r.status, 0) << r.out;
+  const auto rows = read_csv(d / "sweep.csv");
+  ASSERT_EQ(rows.size(), 2u);
+  for (const Row& row : rows) {
+    EXPECT_NE(row.at("faults").find("J2:"), std::string::npos) << row.at("faults");
+    expect_row_is_the_single_run(row, d, fresh("stall-single"));
+  }
+  EXPECT_NE(rows[0].at("faults"), rows[1].at("faults"));
+}
+
+TEST(SweepEndToEnd, BadKeyOrValueIsExit2NamingItBeforeAnyRun) {
+  const fs::path d = fresh("bad");
+  const Result k = dservo("sweep '" + kScenarios + "puma560-scheme3-ff.yaml' --set controller.X_R_ratoi=2,4 --out '" + d.string() + "'");
+  EXPECT_EQ(k.status, 2) << k.out;
+  EXPECT_NE(k.out.find("controller.X_R_ratoi: unknown key (allowed: "), std::string::npos) << k.out;
+  const Result v = dservo("sweep '" + kScenarios + "puma560-scheme3-ff.yaml' --set controller.X_R_ratio=4,0.5 --out '" + d.string() + "'");
+  EXPECT_EQ(v.status, 2) << v.out;
+  EXPECT_NE(v.out.find("run 0001 (controller.X_R_ratio=0.5)"), std::string::npos) << v.out;
+  EXPECT_NE(v.out.find("X_R_ratio: allowed: > 1"), std::string::npos) << v.out;
+  EXPECT_FALSE(fs::exists(d / "sweep.csv"));
+}
+
+}  // namespace
