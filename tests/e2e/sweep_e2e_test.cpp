@@ -100,7 +100,7 @@ TEST(SweepEndToEnd, RowsAreTheSingleRunsAndTheOverrideChangesThem) {
   const Result r = dservo("sweep '" + kScenarios + "puma560-scheme3-ff.yaml' --set duration_s=0.8 --set controller.X_R_ratio=2,16 --jobs 2 --out '" +
                           d.string() + "'");
   ASSERT_EQ(r.status, 0) << r.out;
-  EXPECT_NE(r.out.find("2 runs (2 clean, 0 with a joint fault, 0 crashed, 0 not run), 2 jobs"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("2 runs (2 clean, 0 with a joint fault, 0 crashed, 0 stopped or not run), 2 jobs"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("1.6 scenario-seconds in"), std::string::npos) << r.out;
   const auto rows = read_csv(d / "sweep.csv");
   ASSERT_EQ(rows.size(), 2u);
@@ -130,6 +130,25 @@ TEST(SweepEndToEnd, AFaultingRunIsARowWithItsFaultNotAFailure) {
     expect_row_is_the_single_run(row, d, fresh("stall-single"));
   }
   EXPECT_NE(rows[0].at("faults"), rows[1].at("faults"));
+}
+
+TEST(SweepEndToEnd, CtrlCStopsTheRunsWritesEveryRowAndExits1) {
+  const fs::path d = fresh("interrupt");
+  // 12 runs of 2 s one at a time: several seconds; SIGINT after the first has started.
+  const std::string cmd = std::string(DSERVO_TOOL) + " sweep '" + kScenarios +
+                          "puma560-scheme3-ff.yaml' --set controller.X_R_ratio=2,3,4,5,6,7,8,9,10,11,12,13 --jobs 1 --quiet --out '" +
+                          d.string() + "' > '" + d.string() + ".out' 2>&1 & pid=$!; sleep 0.6; kill -INT $pid; wait $pid";
+  fs::create_directories(d.parent_path());
+  const Result r = dservo::test::run_command(cmd);  // popen's shell
+  EXPECT_EQ(r.status, 1) << r.out;
+  const auto rows = read_csv(d / "sweep.csv");
+  ASSERT_EQ(rows.size(), 12u);
+  EXPECT_EQ(rows.back().at("faults"), "not run (interrupted)");
+  EXPECT_EQ(rows.back().at("exit_status"), "");
+  // No run of this sweep is left running.
+  // [d]: the pattern does not match the shell that runs pgrep (its command line holds "[d]").
+  const Result ps = dservo::test::run_command("pgrep -f -- '[d]servo run .*" + d.string() + "/runs/'");
+  EXPECT_NE(ps.status, 0) << ps.out;
 }
 
 TEST(SweepEndToEnd, BadKeyOrValueIsExit2NamingItBeforeAnyRun) {

@@ -114,6 +114,7 @@ RunRow read_row(const RunSlot& r, const std::vector<int>& joints) {
 
 int run_sweep(const SweepOptions& o) {
   const auto t_setup = Clock::now();
+  install_stop_handler();  // Ctrl-C from here on ends the sweep with its rows (exit 1)
   // Setup: every run's scenario made and checked before the first one starts.
   std::vector<SweepParam> params;
   std::vector<SweepPoint> points;
@@ -182,7 +183,6 @@ int run_sweep(const SweepOptions& o) {
   }
 
   // J runs at a time, each a `dservo run` child; the next starts as soon as one ends.
-  install_stop_handler();
   const auto t0 = Clock::now();
   std::size_t next = 0, running = 0, finished = 0;
   bool interrupted = false;
@@ -248,7 +248,7 @@ int run_sweep(const SweepOptions& o) {
     }
     std::string faults = row.faults;
     if (!r.done) {
-      faults = "not run (interrupted)";
+      faults = r.started ? "stopped (interrupted)" : "not run (interrupted)";
       ++not_run;
     } else if (!row.have_result) {
       faults = complete ? row.problem : fmt::format("crashed: dservo run exit {} (see {})", r.exit_status, (r.dir / "run.log").string());
@@ -269,7 +269,7 @@ int run_sweep(const SweepOptions& o) {
     }
   }
   const double setup_s = std::chrono::duration<double>(t0 - t_setup).count();
-  std::printf("dservo sweep: %zu runs (%ld clean, %ld with a joint fault, %ld crashed, %ld not run), %u jobs, %.2f s wall (setup %.2f s)\n",
+  std::printf("dservo sweep: %zu runs (%ld clean, %ld with a joint fault, %ld crashed, %ld stopped or not run), %u jobs, %.2f s wall (setup %.2f s)\n",
               runs.size(), ok, faulted, crashed, not_run, jobs, wall_s, setup_s);
   std::printf("  %.1f scenario-seconds in %.2f wall-seconds: %.2f scenario-seconds per wall-second\n", scenario_s, wall_s,
               wall_s > 0 ? scenario_s / wall_s : 0.0);
