@@ -156,7 +156,8 @@ TEST(SweepEndToEnd, BadKeyOrValueIsExit2NamingItBeforeAnyRun) {
   const Result k = dservo("sweep '" + kScenarios + "puma560-scheme3-ff.yaml' --set controller.X_R_ratoi=2,4 --out '" + d.string() + "'");
   EXPECT_EQ(k.status, 2) << k.out;
   EXPECT_NE(k.out.find("controller.X_R_ratoi: unknown key (allowed: "), std::string::npos) << k.out;
-  const Result v = dservo("sweep '" + kScenarios + "puma560-scheme3-ff.yaml' --set controller.X_R_ratio=4,0.5 --out '" + d.string() + "'");
+  // --set before the base file: one value per --set, the base is not taken for one.
+  const Result v = dservo("sweep --set controller.X_R_ratio=4,0.5 '" + kScenarios + "puma560-scheme3-ff.yaml' --out '" + d.string() + "'");
   EXPECT_EQ(v.status, 2) << v.out;
   EXPECT_NE(v.out.find("run 0001 (controller.X_R_ratio=0.5)"), std::string::npos) << v.out;
   EXPECT_NE(v.out.find("X_R_ratio: allowed: > 1"), std::string::npos) << v.out;

@@ -284,7 +284,8 @@ Runner add_sweep_command(CLI::App& app) {
   CLI::App* c = app.add_subcommand("sweep", "Run a scenario over a grid (or a random sample) of parameter values, one CSV row per run");
   c->add_option("base", o->base, "base scenario file (host_sim/scenarios/*.yaml)")->required();
   c->add_option("--set", o->sets,
-                "KEY=V1,V2,...: a scenario key path (controller.X_R_ratio, payload_change.mass_kg, joints[0].controller.zeta) and its values; repeat for more keys");
+                "KEY=V1,V2,...: a scenario key path (controller.X_R_ratio, payload_change.mass_kg, joints[0].controller.zeta) and its values; repeat for more keys")
+      ->allow_extra_args(false);  // one KEY=... per --set: the base may follow it
   c->add_flag("--grid", o->grid, "every combination of the values (the default)");
   c->add_option("--random", o->random_n, "N runs, each key's value drawn at random from its list")->check(CLI::PositiveNumber);
   c->add_option("--seed", o->seed, "seed of --random (default 1)");
