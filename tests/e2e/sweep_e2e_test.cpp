@@ -161,7 +161,34 @@ TEST(SweepEndToEnd, BadKeyOrValueIsExit2NamingItBeforeAnyRun) {
   EXPECT_EQ(v.status, 2) << v.out;
   EXPECT_NE(v.out.find("run 0001 (controller.X_R_ratio=0.5)"), std::string::npos) << v.out;
   EXPECT_NE(v.out.find("X_R_ratio: allowed: > 1"), std::string::npos) << v.out;
+  // What the in-process engine refuses is refused at set-up too.
+  const Result m = dservo("sweep '" + kScenarios + "puma560-scheme3-ff.yaml' --set mode=lockstep,realtime --out '" + d.string() + "'");
+  EXPECT_EQ(m.status, 2) << m.out;
+  EXPECT_NE(m.out.find("run 0001 (mode=realtime): "), std::string::npos) << m.out;
+  EXPECT_NE(m.out.find("(--engine inproc)"), std::string::npos) << m.out;
   EXPECT_FALSE(fs::exists(d / "sweep.csv"));
+}
+
+TEST(SweepEndToEnd, ARunThatCrashesIsItsRowAndExit1) {
+  const fs::path d = fresh("crash");
+  // Run 0001 lasts 60 s of scenario time (seconds of wall time): long enough to be found and
+  // killed (SIGKILL, as a crash) by its pid while it runs.
+  const std::string cmd = std::string(DSERVO_TOOL) + " sweep '" + kScenarios + "puma560-scheme3-ff.yaml' --set duration_s=0.5,60 --jobs 1 --quiet --out '" +
+                          d.string() + "' > '" + d.string() + ".out' 2>&1 & sweep=$!; " +
+                          "for i in $(seq 1 500); do p=$(pgrep -f -- '[d]servo run .*" + d.string() + "/runs/0001/'); " +
+                          "if [ -n \"$p\" ]; then kill -KILL $p; break; fi; sleep 0.01; done; wait $sweep; s=$?; cat '" + d.string() + ".out'; exit $s";
+  fs::create_directories(d.parent_path());
+  const Result r = dservo::test::run_command(cmd);
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_NE(r.out.find("2 runs (1 clean, 0 with a joint fault, 1 crashed"), std::string::npos) << r.out;
+  const auto rows = read_csv(d / "sweep.csv");
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[0].at("exit_status"), "0");
+  EXPECT_EQ(rows[0].at("faults"), "");
+  EXPECT_NE(rows[0].at("J1_max_abs_error_rad"), "");
+  EXPECT_EQ(rows[1].at("exit_status"), "137");  // 128 + SIGKILL
+  EXPECT_EQ(rows[1].at("faults").rfind("crashed: dservo run exit 137", 0), 0u) << rows[1].at("faults");
+  EXPECT_EQ(rows[1].at("J1_max_abs_error_rad"), "");
 }
 
 }  // namespace

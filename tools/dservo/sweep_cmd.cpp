@@ -25,6 +25,7 @@
 
 #include "commands.hpp"
 #include "config.hpp"
+#include "engine_inproc.hpp"
 #include "process.hpp"
 #include "run.hpp"
 #include "scenario.hpp"
@@ -151,6 +152,9 @@ int run_sweep(const SweepOptions& o) {
       r->duration_s = sc.duration_s;
       std::vector<int> js;
       for (const JointSpec& j : sc.joints) js.push_back(j.joint);
+      // What the engine refuses (realtime mode, bus faults in process) is bad input too.
+      const std::string refusal = o.engine == "inproc" ? inproc_refusal(sc, sc.mode) : std::string();
+      if (!refusal.empty()) throw SweepError(fmt::format("run {} ({}): {} (--engine inproc)", r->id, describe_point(params, points[i]), refusal));
       if (js != joints) throw SweepError(fmt::format("run {} ({}): drives other joints than the base scenario; a sweep's rows have one set of columns", r->id, describe_point(params, points[i])));
       runs.push_back(std::move(r));
     }
