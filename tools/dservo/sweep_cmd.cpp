@@ -299,7 +299,14 @@ Runner add_sweep_command(CLI::App& app) {
   c->add_flag("--quiet", o->quiet, "no progress lines");
   c->footer("Exit status: 0 every run gave its result (a joint's fault is a result: the row's faults column), 1 a run\n"
             "crashed or gave no result, or Ctrl-C, 2 bad input (a key or a value the scenario reader refuses; nothing runs).");
-  return [o] { return run_sweep(*o); };
+  return [o] {
+    try {
+      return run_sweep(*o);
+    } catch (const std::exception& e) {  // a child that cannot be started, a folder that cannot be read
+      std::fprintf(stderr, "dservo sweep: %s\n", e.what());
+      return kRunProcessFailed;
+    }
+  };
 }
 
 }  // namespace dservo::tools
