@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """Plot of the X_R study (xr_study.sh): max tracking error against the disturbance rejection
 factor X_R, per joint, for schemes 1, 2 and 3, payload 0 .. rating, without and with
-feedforward; log-log, with a 1/X_R guide line through each panel's data.
+feedforward, with the linear feedforward alone, and with the model feedforward too; log-log,
+with a 1/X_R guide line through each panel's data.
 
 Usage: xr_plot.py STUDY_DIR OUT.png. STUDY_DIR holds one `dservo sweep` folder per scheme and
-feedforward, named scheme{1,2,3}-{noff,ff}, each with its sweep.csv. X_R is the firmware's own
+feedforward, named scheme{1,2,3}-{noff,lff,ff}, each with its sweep.csv. X_R is the firmware's own
 design value of each joint (the row's J*_X_R column). A run with a fault is drawn hollow; a
 run whose peak |v_c| reached the largest of the whole study for that joint (the amplifier's
 limit, where any run reaches it) gets a black cross.
@@ -15,7 +16,8 @@ import os
 import sys
 
 SCHEMES = (1, 2, 3)
-FF = (("noff", "no feedforward"), ("ff", "feedforward (27)-(29) and planned model feedforward (7)"))
+FF = (("noff", "no feedforward"), ("lff", "linear feedforward (27)-(29) only (d left to the loop)"),
+      ("ff", "feedforward (27)-(29) and planned model feedforward (7)"))
 COLORS = {1: "tab:blue", 2: "tab:orange", 3: "tab:green"}
 MARKERS = ("o", "s", "^", "D", "v")
 PAYLOAD_KEY = "payload_change.mass_kg"
