@@ -1,6 +1,11 @@
 #include "dservo/sim/design.hpp"
 
 #include <cmath>
+#include <cstring>
+#include <mutex>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace dservo::sim {
 
@@ -15,8 +20,73 @@ void arm_inertia(const Dynamics& dyn, const ArmModel& model, const JointVector& 
   }
 }
 
+namespace {
+
+void put(std::string& k, double v) {
+  char b[sizeof v];
+  std::memcpy(b, &v, sizeof v);
+  k.append(b, sizeof v);
+}
+void put(std::string& k, const Vec3& v) {
+  for (int i = 0; i < 3; ++i) put(k, v[i]);
+}
+void put(std::string& k, const MassProperties& m) {
+  put(k, m.mass_kg);
+  put(k, m.com_m);
+  for (int r = 0; r < 3; ++r) put(k, Vec3(m.inertia_kg_m2.row(r).transpose()));
+}
+
+// Every number of the model that the mass matrix or the grid depends on (and some more: a key
+// too wide costs a recomputation, one too narrow a wrong result), as bytes.
+std::string inertia_key(const ArmModel& m, int grid_points) {
+  std::string k;
+  put(k, static_cast<double>(grid_points));
+  put(k, m.payload);
+  for (const Joint& j : m.joints) {
+    put(k, j.dh.a_m);
+    put(k, j.dh.alpha_rad);
+    put(k, j.dh.d_m);
+    put(k, j.dh.theta_offset_rad);
+    put(k, j.q_min_rad);
+    put(k, j.q_max_rad);
+    put(k, j.link);
+    const Drive& d = j.drive;
+    put(k, d.gear_ratio);
+    put(k, d.rotor_inertia_kg_m2);
+    put(k, d.rotor_transverse_inertia_kg_m2);
+    put(k, d.motor_mass_kg);
+    put(k, static_cast<double>(d.carrier_link));
+    put(k, d.motor_position_m);
+    put(k, d.motor_axis);
+  }
+  return k;
+}
+
+JointVector compute_average_inertia(const ArmModel& model, int grid_points);
+
+}  // namespace
+
+// The mean costs grid_points^(n-1) mass matrices (16807 for the PUMA at 7 points: about 0.04 s),
+// and one run asks for it up to three times with the same model (the drives' data, the
+// planner, the plant): the result is kept per model, bit for bit what the computation gives.
 JointVector average_inertia_kg_m2(const ArmModel& model, int grid_points) {
   if (grid_points < 1) throw ModelError("average_inertia_kg_m2: grid_points must be >= 1");
+  static std::mutex mu;
+  static std::vector<std::pair<std::string, JointVector>> memo;
+  const std::string key = inertia_key(model, grid_points);
+  const std::lock_guard<std::mutex> lock(mu);
+  for (const auto& [k, v] : memo) {
+    if (k == key) return v;
+  }
+  const JointVector b = compute_average_inertia(model, grid_points);
+  if (memo.size() >= 8) memo.erase(memo.begin());
+  memo.emplace_back(key, b);
+  return b;
+}
+
+namespace {
+
+JointVector compute_average_inertia(const ArmModel& model, int grid_points) {
   const Dynamics dyn(model, RotorTerms::kIncluded);
   const int n = dyn.dof();
   JointVector q = JointVector::Zero(n);
@@ -43,6 +113,8 @@ JointVector average_inertia_kg_m2(const ArmModel& model, int grid_points) {
   }
   return sum / static_cast<double>(count);
 }
+
+}  // namespace
 
 void coupling_torque_Nm(const Dynamics& dyn, const ArmModel& model, const JointVector& q_rad,
                         const JointVector& qd_rad_s, const JointVector& qdd_rad_s2,

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include "dservo/sim/design.hpp"
 #include "dservo/sim/plant.hpp"
@@ -285,6 +286,66 @@ TEST(AverageInertia, TwoLinkMatchesTheAnalyticMeanOverTheJointRange) {
   m.joints[1].q_max_rad = kTwoPi / 4;
   b = average_inertia_kg_m2(m, 200);  // midpoint rule, error ~ 1e-6 here
   EXPECT_NEAR(b[0], base + 2 * 50 * 0.5 * (2.0 / (kTwoPi / 2)), 1e-4);
+}
+
+// The mean is kept per model (one run asks for it up to three times). What is kept must be
+// the model's own: after a change to any number the mass matrix depends on, the result is the
+// changed model's, as computed here independently (the same midpoint grid, B from
+// arm_inertia), and the unchanged model gets its own result back bit for bit.
+JointVector mean_diagonal(const ArmModel& m, int grid) {
+  const Dynamics dyn(m, RotorTerms::kIncluded);
+  const int n = m.dof();
+  JointVector sum = JointVector::Zero(n), q = JointVector::Zero(n);
+  JointMatrix B;
+  long count = 0;
+  std::vector<int> idx(static_cast<std::size_t>(n), 0);
+  for (;;) {
+    for (int j = 1; j < n; ++j) {
+      const Joint& jt = m.joints[static_cast<std::size_t>(j)];
+      q[j] = jt.q_min_rad + (idx[static_cast<std::size_t>(j)] + 0.5) * (jt.q_max_rad - jt.q_min_rad) / grid;
+    }
+    arm_inertia(dyn, m, q, B);
+    sum += B.diagonal();
+    ++count;
+    int j = 1;
+    while (j < n && ++idx[static_cast<std::size_t>(j)] == grid) idx[static_cast<std::size_t>(j++)] = 0;
+    if (j >= n) break;
+  }
+  return sum / static_cast<double>(count);
+}
+
+TEST(AverageInertia, KeptPerModelAndNeverAnotherModels) {
+  const ArmModel base = load_model_file(test::model_path("puma560.yaml"));
+  const int grid = 3;
+  const JointVector b0 = average_inertia_kg_m2(base, grid);
+  EXPECT_LT((b0 - mean_diagonal(base, grid)).cwiseAbs().maxCoeff(), 1e-12 * b0.cwiseAbs().maxCoeff());
+  struct Change {
+    const char* what;
+    void (*apply)(ArmModel&);
+  };
+  const Change changes[] = {
+      {"link mass", [](ArmModel& m) { m.joints[3].link.mass_kg += 1.0; }},
+      {"link centre of mass", [](ArmModel& m) { m.joints[2].link.com_m[0] += 0.05; }},
+      {"link inertia", [](ArmModel& m) { m.joints[4].link.inertia_kg_m2(1, 1) += 0.01; }},
+      {"rotor inertia", [](ArmModel& m) { m.joints[2].drive.rotor_inertia_kg_m2 *= 2.0; }},
+      {"rotor transverse inertia", [](ArmModel& m) { m.joints[2].drive.rotor_transverse_inertia_kg_m2 += 1e-3; }},
+      {"motor mass", [](ArmModel& m) { m.joints[3].drive.motor_mass_kg += 1.0; }},
+      {"payload", [](ArmModel& m) { m.payload.mass_kg += 2.5; }},
+      {"DH length", [](ArmModel& m) { m.joints[2].dh.a_m += 0.1; }},
+      {"DH offset", [](ArmModel& m) { m.joints[1].dh.d_m += 0.1; }},
+      {"joint range", [](ArmModel& m) { m.joints[2].q_max_rad -= 0.5; }},
+  };
+  for (const Change& c : changes) {
+    ArmModel m = base;
+    c.apply(m);
+    const JointVector b = average_inertia_kg_m2(m, grid);
+    const JointVector truth = mean_diagonal(m, grid);
+    EXPECT_LT((b - truth).cwiseAbs().maxCoeff(), 1e-12 * truth.cwiseAbs().maxCoeff()) << c.what;
+    ASSERT_GT((truth - b0).cwiseAbs().maxCoeff(), 1e-9) << c.what << " does not change the mean";
+    EXPECT_GT((b - b0).cwiseAbs().maxCoeff(), 1e-9) << c.what << ": the unchanged model's mean came back";
+  }
+  EXPECT_TRUE(average_inertia_kg_m2(base, grid) == b0);
+  EXPECT_FALSE(average_inertia_kg_m2(base, grid + 1) == b0);
 }
 
 }  // namespace
