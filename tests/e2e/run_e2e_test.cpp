@@ -241,7 +241,24 @@ std::size_t column(const std::vector<std::string>& header, const std::string& na
 // scenario's three joints load the bus to 81.5 %, which leaves no time in real time for a
 // shared machine's scheduling. Late commands are possible on a loaded machine and counted by
 // the run (its exit status then says so): not this test's subject.
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kAddressSanitizer = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+constexpr bool kAddressSanitizer = true;
+#else
+constexpr bool kAddressSanitizer = false;
+#endif
+#else
+constexpr bool kAddressSanitizer = false;
+#endif
+
 TEST(EndToEnd, RealtimeFirmwareCyclesAreTheSimulatorsSyncs) {
+  if (kAddressSanitizer) {
+    // Measured 2026-12-15 in the asan preset's build (-O1, ASan + UBSan): SYNC to command p99
+    // about 1 ms, the drives' commands too late for the move to run at all.
+    GTEST_SKIP() << "five processes at 1 kHz in real time need an optimized build; this test runs in the release build";
+  }
   const fs::path dir = out_dir("realtime");
   fs::create_directories(dir);
   std::string text = slurp(kScenarios + "puma560-scheme3-ff.yaml");
