@@ -14,14 +14,20 @@ include(GoogleTest)
 
 # dservo_add_test(NAME LABEL SOURCES... [LIBS ...]): one GoogleTest binary whose tests are
 # registered one by one in CTest under the given tier label (unit, sim, integration, vm).
+# SERIAL: the test runs alone (a real-time test of several processes: a test beside it on this
+# 2-core machine would only thin its margins).
 function(dservo_add_test name label)
-  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "SERIAL" "TIMEOUT" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main dservo_warnings)
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 300)
   endif()
-  gtest_discover_tests(${name} PROPERTIES LABELS ${label} TIMEOUT ${T_TIMEOUT}
+  set(serial FALSE)
+  if(T_SERIAL)
+    set(serial TRUE)
+  endif()
+  gtest_discover_tests(${name} PROPERTIES LABELS ${label} TIMEOUT ${T_TIMEOUT} RUN_SERIAL ${serial}
                        DISCOVERY_TIMEOUT 60)
 endfunction()
 

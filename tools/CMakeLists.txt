@@ -1,1 +1,2 @@
+add_subdirectory(supervisor)
 add_subdirectory(dservo)

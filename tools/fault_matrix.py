@@ -27,6 +27,7 @@ import copy
 import csv
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -56,6 +57,7 @@ class Row:
     (plant.csv) is beyond `limit` (the limit the scenario gives its firmware).
     not_silent: the bus-fault bound (below). needs: what the row waits for.
     names_joint: `dservo run` must name the joint among its problems; says: and say this of it
+        (a regular expression)
     (a text in one of that joint's problem lines). sdo_refused: the SDO
     writes the joint's drive must have refused in motion (abort 0x08000022: sim-summary.json's
     count and the answers in candump.log). true_error_vs_clean: bound on the joint's TRUE
@@ -149,10 +151,13 @@ ROWS = [
     # at its speed at the reset (<= 1.9 rad/s, the moves' peak) for the brake's 20 ms engage
     # delay (<= 38 mrad), then the brake stops it within 40 ms (measured 31..36 ms on the three
     # joints, 2026-12-15), at most 1.9 rad/s x 40 ms / 2 = 38 mrad more: 76 mrad. Drift once
-    # held <= 3 mrad (rejoining the trajectory would move it by hundreds of mrad).
+    # held <= 3 mrad (rejoining the trajectory would move it by hundreds of mrad). The NMT frame
+    # comes from another node during cycle 800: a firmware that has already stepped cycle 800
+    # when it arrives takes it with the next SYNC's frames, in cycle 801 (seen once in 2 runs of
+    # the whole tier on 2026-12-15, joint 1); so the stop begins in cycle 800 or 801.
     *[Row(f"nmt-reset-all-joint{j}", f"a broadcast NMT reset node (000#8100) by another node in cycle 800; joint {j}", "scenario", j, 3,
           scenario=f("nmt-reset-all.yaml"), fault_kinds=("feedback_missing", "drive_reset", "drive_heartbeat"), cycle=800,
-          detect_max=5, names_joint=True, says="its stop began with an NMT reset node (0x81) at cycle 800",
+          detect_max=5, names_joint=True, says=r"its stop began with an NMT reset node \(0x81\) at cycle 80[01]:",
           excursion_max_rad=2 * 1.9 * 0.020, drift_max_rad=3e-3) for j in (1, 2, 3)],
     # An SDO write of 0x2012 (the voltage resolution: 10x the commands) to joint 2's drive in
     # Operation enabled mid-move: refused with 0x08000022, counted, and the motion unchanged.
@@ -508,7 +513,7 @@ def check(row, res):
             bad.append(f"max |e| {e} rad > {row.error_max_rad:.6g} rad")
     if row.names_joint and not any(p.startswith(f"joint {row.joint}:") for p in res["json"].get("outcome", {}).get("problems", [])):
         bad.append(f"dservo run did not name joint {row.joint} among its problems")
-    if row.says and not any(p.startswith(f"joint {row.joint}:") and row.says in p
+    if row.says and not any(p.startswith(f"joint {row.joint}:") and re.search(row.says, p)
                             for p in res["json"].get("outcome", {}).get("problems", [])):
         bad.append(f"dservo run did not say of joint {row.joint}: {row.says}")
     if row.sdo_refused is not None and (res["sdo_refused"] != row.sdo_refused or res["sdo_aborts"] != row.sdo_refused):

@@ -11,7 +11,7 @@ host_pkgs=(
   build-essential cmake pkg-config git
   libeigen3-dev libyaml-cpp-dev libcli11-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev liborocos-kdl-dev
-  can-utils iproute2 python3 python3-matplotlib valgrind rt-tests
+  can-utils iproute2 python3 python3-matplotlib python3-can valgrind rt-tests
   clang libclang-rt-14-dev llvm
 )
 board_pkgs=(

@@ -7,12 +7,14 @@ the file, the line and the column); 3 matplotlib is not installed. No traceback 
 import csv
 import sys
 
+import figure_output
+
+NAME = "dservo plot"
 COLUMNS = ("joint", "t_s", "q_d_rad", "q_rad", "e_rad")
 
 
 def fail(code, msg):
-    sys.stderr.write(f"dservo plot: {msg}\n")
-    sys.exit(code)
+    figure_output.fail(NAME, code, msg)
 
 
 def read(csv_path):
@@ -46,13 +48,7 @@ def read(csv_path):
 
 def main(csv_path, png_path):
     data = read(csv_path)
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        fail(3, "matplotlib is missing for this python3: apt-get install python3-matplotlib")
+    plt = figure_output.pyplot(NAME)
     joints = sorted(data)
     fig, axes = plt.subplots(len(joints), 2, figsize=(11, 2.6 * len(joints)), squeeze=False)
     for r, j in enumerate(joints):
@@ -69,10 +65,7 @@ def main(csv_path, png_path):
     axes[-1][0].set_xlabel("t [s]")
     axes[-1][1].set_xlabel("t [s]")
     fig.tight_layout()
-    try:
-        fig.savefig(png_path, dpi=110)
-    except OSError as e:
-        fail(1, f"{png_path}: cannot write: {e.strerror}")
+    figure_output.save(NAME, fig, png_path, dpi=110)
 
 
 if __name__ == "__main__":

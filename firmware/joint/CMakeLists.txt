@@ -9,6 +9,7 @@ add_library(dservo_joint STATIC
   src/safe_stop.cpp
   src/bringup.cpp
   src/control_step.cpp
+  src/command_port.cpp
   src/joint.cpp)
 target_include_directories(dservo_joint PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_compile_features(dservo_joint PUBLIC cxx_std_17)

@@ -10,14 +10,10 @@
 # plant.csv must be the same bytes (tests/e2e/engines_agree.py is the test of that).
 # Usage: [ROUNDS=5] [SCENARIO=host_sim/scenarios/...yaml] tests/bench/engine_bench.sh [BUILD_DIR]
 set -euo pipefail
-cd "$(dirname "$0")/../.."
-build=${1:-build/release}
+source "$(dirname "$0")/bench_setup.sh"
+bench_setup engine_bench "${1:-}"
 rounds=${ROUNDS:-5}
 scen=${SCENARIO:-host_sim/scenarios/puma560-scheme3-ff.yaml}
-dservo=$build/tools/dservo/dservo
-work=$(mktemp -d /tmp/dservo-engine-bench.XXXXXX)
-trap 'rm -rf "$work"' EXIT
-echo "machine: $(nproc) cores, $(lscpu | sed -n 's/^Model name: *//p'), $(date -u '+%F %H:%M UTC'), load $(cut -d' ' -f1-3 /proc/loadavg)"
 echo "$scen, $rounds rounds of: processes inproc"
 for ((i = 1; i <= rounds; i++)); do
   for e in processes inproc; do
@@ -27,7 +23,7 @@ for ((i = 1; i <= rounds; i++)); do
     "$dservo" run "$scen" --engine "$e" --no-plot --quiet --json --out "$out" > /dev/null || rc=$?
     t1=$(date +%s.%N)
     if [[ $rc -ne 0 ]]; then
-      echo "engine_bench: $e run $i exited $rc (runs kept in $work)"; trap - EXIT; exit 1
+      echo "engine_bench: $e run $i exited $rc"; bench_keep; exit 1
     fi
     echo "$e $i $t0 $t1" >> "$work/times.txt"
   done

@@ -6,14 +6,10 @@
 # the ratio jobs 2 / jobs 1 round by round. Every run of every round must end clean.
 # Usage: [ROUNDS=2] tests/bench/sweep_bench.sh [BUILD_DIR]
 set -euo pipefail
-cd "$(dirname "$0")/../.."
-build=${1:-build/release}
+source "$(dirname "$0")/bench_setup.sh"
+bench_setup sweep_bench "${1:-}"
 rounds=${ROUNDS:-2}
 scen=host_sim/scenarios/puma560-scheme3-ff.yaml
-dservo=$build/tools/dservo/dservo
-work=$(mktemp -d /tmp/dservo-sweep-bench.XXXXXX)
-trap 'rm -rf "$work"' EXIT
-echo "machine: $(nproc) cores, $(lscpu | sed -n 's/^Model name: *//p'), $(date -u '+%F %H:%M UTC'), load $(cut -d' ' -f1-3 /proc/loadavg)"
 echo "$scen, 8 runs per sweep, $rounds rounds of: --jobs 1, --jobs 2"
 for ((i = 1; i <= rounds; i++)); do
   for j in 1 2; do
@@ -21,7 +17,7 @@ for ((i = 1; i <= rounds; i++)); do
     "$dservo" sweep "$scen" --set controller.X_R_ratio=2,4,8,16 --set payload_change.time_s=0 \
       --set payload_change.mass_kg=0,2.5 --jobs "$j" --quiet --out "$work/j$j-$i" > "$work/j$j-$i.txt" || rc=$?
     if [[ $rc -ne 0 ]] || ! grep -q '8 runs (8 clean' "$work/j$j-$i.txt"; then
-      echo "sweep_bench: --jobs $j round $i: exit $rc, not 8 clean runs:"; cat "$work/j$j-$i.txt"; trap - EXIT; exit 1
+      echo "sweep_bench: --jobs $j round $i: exit $rc, not 8 clean runs:"; cat "$work/j$j-$i.txt"; bench_keep; exit 1
     fi
   done
 done

@@ -14,18 +14,12 @@
 # Usage: [BASELINE=OTHER_BUILD_DIR] [PAIRS=5] tests/bench/system_bench.sh [BUILD_DIR]
 #   (default build/release; BASELINE: e.g. a build of the commit before, to compare programs)
 set -euo pipefail
-cd "$(dirname "$0")/../.."
-build=${1:-build/release}
+source "$(dirname "$0")/bench_setup.sh"
+bench_setup system_bench "${1:-}" tests/protocol/dservo_protocol_bus_load_report
 pairs=${PAIRS:-5}
 baseline=${BASELINE:-}
-dservo=$build/tools/dservo/dservo
 scen=host_sim/scenarios/puma560-scheme3-ff.yaml
-work=$(mktemp -d /tmp/dservo-bench.XXXXXX)
-trap 'rm -rf "$work"' EXIT
-keep() { trap - EXIT; echo "   (runs kept in $work)"; }
 py=python3; [[ -x /usr/bin/python3 ]] && py=/usr/bin/python3
-load() { cut -d' ' -f1-3 /proc/loadavg; }
-echo "machine: $(nproc) cores, $(lscpu | sed -n 's/^Model name: *//p'), $(date -u '+%F %H:%M UTC'), load $(load)"
 
 # --- 1. the default scenario --------------------------------------------------------------
 names=(virtual wall one-cpu)
@@ -48,7 +42,7 @@ for ((i = 1; i <= pairs; i++)); do
     echo "$n $i $("$py" -c "import json,sys; s=json.load(open(sys.argv[1])); print(s['real_time_factor'], s['wall_time_s'])" "$out/sim-summary.json")" >> "$work/rtf.txt"
   done
 done
-"$py" - "$work" "${names[@]}" <<'PY' || keep
+"$py" - "$work" "${names[@]}" <<'PY' || bench_keep
 import sys, statistics, pathlib, collections
 work = pathlib.Path(sys.argv[1]); names = sys.argv[2:]
 rtf = collections.defaultdict(dict)
@@ -114,10 +108,10 @@ PY
   echo "   load after: $(load)"
 fi
 
-# --- 3. wake-up latency in real time --------------------------------------------------------
-echo; echo "3. wake-up latency of a 1 kHz loop (us), SCHED_OTHER, 2000 cycles each"
+# --- 3. SYNC-to-command latency in real time ------------------------------------------------
+echo; echo "3. SYNC to command of a 1 kHz loop on the bus SYNC (us), SCHED_OTHER, 2000 cycles each"
 # Exit 3 (a joint faulted or lagged: real time on a loaded machine) still leaves each firmware's
-# wake-up statistics in its summary; any other failure ends the benchmark.
+# latency statistics in its summary; any other failure ends the benchmark.
 rt_status=0
 "$dservo" run "$scen" --mode realtime --no-plot --quiet --json --out "$work/rt" > /dev/null || rt_status=$?
 if ((rt_status != 0 && rt_status != 3)); then
@@ -126,7 +120,7 @@ if ((rt_status != 0 && rt_status != 3)); then
 fi
 ((rt_status == 3)) && echo "   (the real-time run exited 3: a joint faulted or lagged; the latencies stand)"
 for j in 1 2 3; do
-  "$py" -c "import json,sys; w=json.load(open(sys.argv[1]))['wake_latency_us']; print(f'   dservo-fw joint $j: min {w[\"min\"]:.0f}  mean {w[\"mean\"]:.0f}  p99 <= {w[\"p99_upper\"]:.0f}  max {w[\"max\"]:.0f}  ({w[\"samples\"]} wake-ups)')" "$work/rt/fw$j-summary.json"
+  "$py" -c "import json,sys; w=json.load(open(sys.argv[1]))['sync_to_command_us']; print(f'   dservo-fw joint $j: min {w[\"min\"]:.0f}  mean {w[\"mean\"]:.0f}  p99 <= {w[\"p99_upper\"]:.0f}  max {w[\"max\"]:.0f}  ({w[\"samples\"]} cycles)')" "$work/rt/fw$j-summary.json"
 done
 if command -v cyclictest > /dev/null; then
   cyclictest -m -i 1000 -l 2000 -t 1 -q 2> /dev/null | sed -n 's/.*Min: *\([0-9]*\) Act: *[0-9]* Avg: *\([0-9]*\) Max: *\([0-9]*\).*/   cyclictest:        min \1  mean \2  max \3  (2000 wake-ups)/p'

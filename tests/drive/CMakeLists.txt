@@ -14,10 +14,11 @@ add_executable(standin_controller standin_controller.cpp)
 target_link_libraries(standin_controller PRIVATE dservo_protocol dservo_buslink_hal dservo_hal
                       dservo_warnings)
 
+# SERIAL: one of them runs the simulator and its stand-in controller in real time at 1 kHz.
 dservo_add_test(dservo_drive_integration_tests integration
   SOURCES run_process_test.cpp
   LIBS dservo_hal nlohmann_json::nlohmann_json
-  TIMEOUT 120)
+  TIMEOUT 120 SERIAL)
 target_compile_definitions(dservo_drive_integration_tests PRIVATE
   DSERVO_CANBUS_EXE="$<TARGET_FILE:dservo-canbus>"
   DSERVO_SIM_EXE="$<TARGET_FILE:dservo-sim>"

@@ -3,6 +3,12 @@ dservo_add_test(e2e_tests integration SOURCES run_e2e_test.cpp LIBS nlohmann_jso
 target_compile_definitions(e2e_tests PRIVATE DSERVO_TOOL="$<TARGET_FILE:dservo>" DSERVO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_include_directories(e2e_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
 add_dependencies(e2e_tests dservo)
+# Serial: real-time runs (a test beside them thins their deadlines) and runs at SCHED_FIFO
+# (they take the CPUs from any test beside them).
+dservo_add_test(realtime_e2e_tests integration SOURCES realtime_e2e_test.cpp LIBS nlohmann_json::nlohmann_json SERIAL)
+target_compile_definitions(realtime_e2e_tests PRIVATE DSERVO_TOOL="$<TARGET_FILE:dservo>" DSERVO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_include_directories(realtime_e2e_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
+add_dependencies(realtime_e2e_tests dservo)
 
 # tools/lockstep_outputs.py on this build: two recordings agree, a changed one does not.
 find_package(Python3 COMPONENTS Interpreter REQUIRED)
@@ -45,3 +51,12 @@ dservo_add_test(sweep_e2e_tests integration SOURCES sweep_e2e_test.cpp LIBS nloh
 target_compile_definitions(sweep_e2e_tests PRIVATE DSERVO_TOOL="$<TARGET_FILE:dservo>" DSERVO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_include_directories(sweep_e2e_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
 add_dependencies(sweep_e2e_tests dservo)
+
+# Three commanded joints of the PUMA 560 with the simulator and `dservo move` as the supervisor,
+# in real time on the loopback bus: one start cycle, one end cycle, the plant at the targets.
+dservo_add_test(commanded_arm_tests integration SOURCES commanded_arm_test.cpp TIMEOUT 300 SERIAL)
+target_compile_definitions(commanded_arm_tests PRIVATE DSERVO_TOOL="$<TARGET_FILE:dservo>"
+                           DSERVO_SIM="$<TARGET_FILE:dservo-sim>" DSERVO_FW="$<TARGET_FILE:dservo-fw>"
+                           DSERVO_CANBUS="$<TARGET_FILE:dservo-canbus>" DSERVO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_include_directories(commanded_arm_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
+add_dependencies(commanded_arm_tests dservo dservo-sim dservo-fw dservo-canbus)

@@ -22,6 +22,16 @@ import subprocess
 import sys
 
 SKIPPED = 77  # the CTest SKIP_RETURN_CODE
+# Scenarios whose run with processes is not one run: the wall clock decides between outcomes
+# the lockstep contract allows. Compared, they would test the machine's scheduling.
+PROCESS_RACES = {
+    "nmt-reset-all.yaml":
+        "the injected NMT reset of cycle 800 follows the drives' feedback on the bus, so with "
+        "processes a controller takes it before or after its step of cycle 800 as its reads "
+        "happen to fall (a fresh-clone CI run at -j2: joint 3 one cycle later than in process), "
+        "and the controllers that then step on expired feedback waits reach the bus in their "
+        "timeouts' order (three runs here: three orders)",
+}
 TABLE_KEYS = ("joint", "max_abs_error_rad", "rms_error_rad", "final_error_rad", "peak_voltage_V",
               "missed_cycles", "late_commands", "frames_rejected", "faults", "emcy",
               "ended_disabled", "final_drive_state")
@@ -134,6 +144,11 @@ def main():
     if rc_i == 2 and "in-process engine" in err_i:
         # A scenario the in-process engine refuses (bus faults, realtime): reported as skipped.
         print(f"skipped: {err_i.strip()}")
+        return SKIPPED
+    race = PROCESS_RACES.get(os.path.basename(a.scenario))
+    if race:
+        print(f"skipped: {os.path.basename(a.scenario)}: the in-process run is one of the process runs' "
+              f"outcomes, not the only one: {race}")
         return SKIPPED
     rc_p, res_p, err_p = run(a.dservo, a.scenario, "processes", dir_p)
     # A process run on a machine too loaded to schedule its processes within the lockstep's

@@ -2,7 +2,6 @@
 // lockstep: the simulator as the drives, one dservo-fw per joint.
 #include <gtest/gtest.h>
 
-#include <dirent.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -13,13 +12,13 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "csv.hpp"
 #include "process.hpp"
 #include "run_command.hpp"
 
@@ -56,19 +55,7 @@ nlohmann::json run_json(const std::string& scenario, const fs::path& out) {
 
 // Processes of ours still alive whose command line mentions `needle`.
 int processes_mentioning(const std::string& needle) {
-  int n = 0;
-  DIR* d = opendir("/proc");
-  if (!d) return -1;
-  while (dirent* e = readdir(d)) {
-    const std::string pid = e->d_name;
-    if (pid.find_first_not_of("0123456789") != std::string::npos) continue;
-    std::string cmd = slurp(fs::path("/proc") / pid / "cmdline");
-    for (char& c : cmd)
-      if (c == '\0') c = ' ';
-    if (cmd.find(needle) != std::string::npos && cmd.find("dservo") != std::string::npos) ++n;
-  }
-  closedir(d);
-  return n;
+  return static_cast<int>(dservo::test::pids_mentioning(needle).size());
 }
 
 // The default scenario (PUMA 560, scheme 3, feedforward): tracking within its bounds, no
@@ -122,17 +109,13 @@ TEST(EndToEnd, TextbookCaseBFeedforwardCutsTheErrorTenfold) {
 
 // Mean |motor current| of `joint` over t > t0_s, from a run's telemetry.csv (the plant's).
 double mean_abs_current_after(const fs::path& csv, int joint, double t0_s) {
-  std::ifstream in(csv);
-  std::string line;
-  std::getline(in, line);  // cycle,t_s,joint,q_d_rad,q_rad,e_rad,v_c_V,v_a_V,current_A,d_Nm
+  const dservo::test::CsvTable t = dservo::test::read_csv(csv);
+  const std::size_t c_t = t.column("t_s"), c_joint = t.column("joint"), c_current = t.column("current_A");
   double sum = 0;
   long n = 0;
-  while (std::getline(in, line)) {
-    std::vector<std::string> f;
-    std::stringstream ls(line);
-    for (std::string x; std::getline(ls, x, ',');) f.push_back(x);
-    if (f.size() < 9 || std::stoi(f[2]) != joint || std::stod(f[1]) <= t0_s) continue;
-    sum += std::fabs(std::stod(f[8]));
+  for (const auto& f : t.rows) {
+    if (std::stoi(f[c_joint]) != joint || std::stod(f[c_t]) <= t0_s) continue;
+    sum += std::fabs(std::stod(f[c_current]));
     ++n;
   }
   return n > 0 ? sum / static_cast<double>(n) : 0.0;
@@ -206,113 +189,6 @@ TEST(EndToEnd, ScenarioNameWithYamlCharactersReachesTheFirmware) {
   EXPECT_NE(e.out.find("printable ASCII"), std::string::npos) << e.out;
 }
 
-// The columns of a CSV file by name, per row.
-std::vector<std::vector<std::string>> csv_rows(const fs::path& p, std::vector<std::string>& header) {
-  std::ifstream in(p);
-  std::string line;
-  std::vector<std::vector<std::string>> rows;
-  auto split = [](const std::string& l) {
-    std::vector<std::string> v;
-    std::stringstream ss(l);
-    std::string c;
-    while (std::getline(ss, c, ',')) v.push_back(c);
-    return v;
-  };
-  if (std::getline(in, line)) header = split(line);
-  while (std::getline(in, line)) rows.push_back(split(line));
-  return rows;
-}
-
-std::size_t column(const std::vector<std::string>& header, const std::string& name) {
-  for (std::size_t i = 0; i < header.size(); ++i) {
-    if (header[i] == name) return i;
-  }
-  ADD_FAILURE() << "no column " << name;
-  return 0;
-}
-
-// Real time runs on the one SYNC time base: every firmware's cycle k is the simulator's SYNC k,
-// so the angle a joint measured in its cycle k is the plant's true angle sampled at that SYNC
-// (plant.csv row k - 1: the state at the end of the period before), as in lockstep; a clock of
-// the firmware's own (one cycle off, or a hundred, as a free-running timer was) would read the
-// plant's angle of another cycle, more than 1 mrad away on these moves. The summary gives each
-// joint's SYNC-to-command latency. The bus runs at 5 Mbit/s here (the data phase of the drive
-// bus's CAN FD; the loopback bus models only the bit rate): at 1 Mbit/s classic the default
-// scenario's three joints load the bus to 81.5 %, which leaves no time in real time for a
-// shared machine's scheduling. Late commands are possible on a loaded machine and counted by
-// the run (its exit status then says so): not this test's subject.
-#if defined(__SANITIZE_ADDRESS__)
-constexpr bool kAddressSanitizer = true;
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-constexpr bool kAddressSanitizer = true;
-#else
-constexpr bool kAddressSanitizer = false;
-#endif
-#else
-constexpr bool kAddressSanitizer = false;
-#endif
-
-TEST(EndToEnd, RealtimeFirmwareCyclesAreTheSimulatorsSyncs) {
-  if (kAddressSanitizer) {
-    // Measured 2026-12-15 in the asan preset's build (-O1, ASan + UBSan): SYNC to command p99
-    // about 1 ms, the drives' commands too late for the move to run at all.
-    GTEST_SKIP() << "five processes at 1 kHz in real time need an optimized build; this test runs in the release build";
-  }
-  const fs::path dir = out_dir("realtime");
-  fs::create_directories(dir);
-  std::string text = slurp(kScenarios + "puma560-scheme3-ff.yaml");
-  text.replace(text.find("../models/"), 10, kScenarios + "../models/");
-  text.replace(text.find("mode: lockstep"), 14, "mode: realtime\nbus_bitrate: 5000000");
-  text.replace(text.find("duration_s: 2.0"), 15, "duration_s: 1.2");
-  std::ofstream(dir / "rt.yaml") << text;
-  // The JSON on stdout into a file, what the run says on stderr apart.
-  const Result r = dservo::test::run_command("{ " + std::string(DSERVO_TOOL) + " run " + (dir / "rt.yaml").string() +
-                                             " --json --no-plot --quiet --out " + (dir / "out").string() + " > " +
-                                             (dir / "run.json").string() + "; }");
-  ASSERT_TRUE(r.status == 0 || r.status == 3) << r.out;
-  const nlohmann::json js = nlohmann::json::parse(slurp(dir / "run.json"), nullptr, false);
-  ASSERT_TRUE(js.is_object()) << slurp(dir / "run.json");
-  EXPECT_EQ(js["mode"], "realtime");
-  std::vector<std::string> ph;
-  const auto plant = csv_rows(dir / "out" / "plant.csv", ph);
-  const std::size_t p_cycle = column(ph, "cycle"), p_joint = column(ph, "joint"), p_q = column(ph, "q_rad");
-  for (int j = 1; j <= 3; ++j) {
-    std::map<long, double> truth;
-    for (const auto& row : plant) {
-      if (std::stoi(row[p_joint]) == j) truth[std::stol(row[p_cycle])] = std::stod(row[p_q]);
-    }
-    std::vector<std::string> fh;
-    const auto fw = csv_rows(dir / "out" / ("fw" + std::to_string(j) + ".csv"), fh);
-    const std::size_t f_cycle = column(fh, "cycle"), f_q = column(fh, "q_rad"), f_fresh = column(fh, "fresh");
-    // The worst |q_fw(k) - q_plant(k - 1 + d)| over the move (cycles 300..1100), for d = -1, 0, 1.
-    double worst[3] = {0, 0, 0};
-    long compared = 0;
-    for (const auto& row : fw) {
-      const long k = std::stol(row[f_cycle]);
-      if (row[f_fresh] != "1" || k < 300 || k > 1100) continue;
-      for (int d = -1; d <= 1; ++d) {
-        const auto t = truth.find(k - 1 + d);
-        if (t != truth.end()) worst[d + 1] = std::max(worst[d + 1], std::fabs(std::stod(row[f_q]) - t->second));
-      }
-      ++compared;
-    }
-    EXPECT_GT(compared, 700) << "joint " << j;
-    // Encoder quantization and the sampling instant: 0.06-0.12 mrad measured, in both modes.
-    EXPECT_LT(worst[1], 3e-4) << "joint " << j << ": its cycles are not the plant's";
-    EXPECT_GT(worst[0], 1e-3) << "joint " << j;
-    EXPECT_GT(worst[2], 1e-3) << "joint " << j;
-    const nlohmann::json& jj = js["joints"][static_cast<std::size_t>(j - 1)];
-    ASSERT_TRUE(jj.contains("sync_to_command_us")) << jj.dump();
-    const nlohmann::json& l = jj["sync_to_command_us"];
-    EXPECT_GT(l["samples"].get<long>(), 1000) << jj.dump();
-    EXPECT_LE(l["p50_upper"].get<double>(), l["p99_upper"].get<double>());
-    std::printf("joint %d: fw cycle k vs plant: %.3g mrad (one off: %.3g, %.3g); SYNC to command p50 <= %g us, p99 <= %g us, max %g us\n",
-                j, worst[1] * 1e3, worst[0] * 1e3, worst[2] * 1e3, l["p50_upper"].get<double>(),
-                l["p99_upper"].get<double>(), l["max"].get<double>());
-  }
-}
-
 // Ctrl-C in mid-run: `dservo run` stops, and none of the processes it started is left.
 TEST(EndToEnd, InterruptLeavesNoOrphans) {
   const fs::path d = out_dir("interrupt");
@@ -325,11 +201,14 @@ TEST(EndToEnd, InterruptLeavesNoOrphans) {
           "--quiet", "--out", out.c_str(), static_cast<char*>(nullptr));
     _exit(127);
   }
-  // Wait until the firmware processes are up, then interrupt.
+  // Wait until the firmware processes are up, then interrupt. The count asserted is the one the
+  // wait ended on: read a second time at once, it was 3 in one run of 8 here (a process just
+  // forked or in its exec does not read as the one it becomes).
   const std::string name = bus.substr(9);
-  for (int i = 0; i < 200 && processes_mentioning(name) < 4; ++i)
+  int up = 0;
+  for (int i = 0; i < 200 && (up = processes_mentioning(name)) < 4; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  EXPECT_GE(processes_mentioning(name), 4);
+  EXPECT_GE(up, 4);
   kill(pid, SIGINT);
   int st = 0;
   waitpid(pid, &st, 0);

@@ -3,19 +3,14 @@
 // PUMA scenario), two at a time.
 #include <gtest/gtest.h>
 
-#include <sys/wait.h>
-
-#include <cmath>
-#include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <map>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "csv.hpp"
 #include "run_command.hpp"
 
 namespace {
@@ -35,43 +30,16 @@ fs::path fresh(const std::string& name) {
   return d;
 }
 
-std::vector<std::string> split(const std::string& line) {
-  std::vector<std::string> out;
-  std::stringstream ss(line);
-  std::string f;
-  while (std::getline(ss, f, ',')) out.push_back(f);
-  if (!line.empty() && line.back() == ',') out.emplace_back();
-  return out;
-}
-
-std::vector<Row> read_csv(const fs::path& p) {
-  std::ifstream in(p);
-  std::string line;
-  std::getline(in, line);
-  const auto header = split(line);
-  std::vector<Row> rows;
-  while (std::getline(in, line)) {
-    const auto cells = split(line);
-    Row r;
-    for (std::size_t i = 0; i < header.size(); ++i) r[header[i]] = i < cells.size() ? cells[i] : "";
-    rows.push_back(r);
-  }
-  return rows;
-}
+// The rows of DIR/sweep.csv, each field under its column's name.
+std::vector<Row> sweep_rows(const fs::path& dir) { return dservo::test::read_csv(dir / "sweep.csv").named_rows(); }
 
 // The single run of a sweep run's scenario file, as `dservo run --json` reports it.
 nlohmann::json single_run(const fs::path& scenario, const fs::path& out, int* status) {
   // stdout only: the outcome lines go to stderr.
-  const std::string cmd = std::string(DSERVO_TOOL) + " run '" + scenario.string() + "' --engine inproc --json --no-plot --quiet --out '" +
-                          out.string() + "' 2>/dev/null";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string text;
-  char buf[4096];
-  std::size_t n = 0;
-  while (p != nullptr && (n = fread(buf, 1, sizeof buf, p)) > 0) text.append(buf, n);
-  const int st = p != nullptr ? pclose(p) : -1;
-  *status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return nlohmann::json::parse(text);
+  const dservo::test::SplitCommandResult r = dservo::test::run_command_split(
+      std::string(DSERVO_TOOL) + " run '" + scenario.string() + "' --engine inproc --json --no-plot --quiet --out '" + out.string() + "'");
+  *status = r.status;
+  return nlohmann::json::parse(r.out);
 }
 
 // Every number of the row is the single run's, exactly (the CSV holds 17 digits).
@@ -102,7 +70,7 @@ TEST(SweepEndToEnd, RowsAreTheSingleRunsAndTheOverrideChangesThem) {
   ASSERT_EQ(r.status, 0) << r.out;
   EXPECT_NE(r.out.find("2 runs (2 clean, 0 with a joint fault, 0 crashed, 0 stopped or not run), 2 jobs"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("1.6 scenario-seconds in"), std::string::npos) << r.out;
-  const auto rows = read_csv(d / "sweep.csv");
+  const auto rows = sweep_rows(d);
   ASSERT_EQ(rows.size(), 2u);
   EXPECT_EQ(rows[0].at("run"), "0000");
   EXPECT_EQ(rows[0].at("controller.X_R_ratio"), "2");
@@ -123,7 +91,7 @@ TEST(SweepEndToEnd, AFaultingRunIsARowWithItsFaultNotAFailure) {
   const Result r = dservo("sweep '" + kFaultScenarios + "stall.yaml' --set duration_s=0.8 --set faults.stall.cycle=300,500 --jobs 2 --out '" +
                           d.string() + "'");
   ASSERT_EQ(r.status, 0) << r.out;
-  const auto rows = read_csv(d / "sweep.csv");
+  const auto rows = sweep_rows(d);
   ASSERT_EQ(rows.size(), 2u);
   for (const Row& row : rows) {
     EXPECT_NE(row.at("faults").find("J2:"), std::string::npos) << row.at("faults");
@@ -141,7 +109,7 @@ TEST(SweepEndToEnd, CtrlCStopsTheRunsWritesEveryRowAndExits1) {
   fs::create_directories(d.parent_path());
   const Result r = dservo::test::run_command(cmd);  // popen's shell
   EXPECT_EQ(r.status, 1) << r.out;
-  const auto rows = read_csv(d / "sweep.csv");
+  const auto rows = sweep_rows(d);
   ASSERT_EQ(rows.size(), 12u);
   EXPECT_EQ(rows.back().at("faults"), "not run (interrupted)");
   EXPECT_EQ(rows.back().at("exit_status"), "");
@@ -181,7 +149,7 @@ TEST(SweepEndToEnd, ARunThatCrashesIsItsRowAndExit1) {
   const Result r = dservo::test::run_command(cmd);
   EXPECT_EQ(r.status, 1) << r.out;
   EXPECT_NE(r.out.find("2 runs (1 clean, 0 with a joint fault, 1 crashed"), std::string::npos) << r.out;
-  const auto rows = read_csv(d / "sweep.csv");
+  const auto rows = sweep_rows(d);
   ASSERT_EQ(rows.size(), 2u);
   EXPECT_EQ(rows[0].at("exit_status"), "0");
   EXPECT_EQ(rows[0].at("faults"), "");

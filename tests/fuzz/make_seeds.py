@@ -141,6 +141,42 @@ def main():
     write("fuzz_stream", "seed-grid", st)
     st_rest = bytes([1, 15, 2, 0]) + bytes([0x12, 4]) + struct.pack("<iihh", 5, 0, 0, 0) + bytes([0]) * 20
     write("fuzz_stream", "seed-rest", st_rest)
+    # The command port (command_port_fuzz.cpp's script): a PP move and a CSP stream from power-on
+    # (op 5: SYNC + 1 with the drive ready and at rest; op 3: supervisor heartbeat; op 0: RPDO1
+    # controlword, mode, start, id; op 1: RPDO2 id, target, duration; op 2: knot tag, A, B; the
+    # two bytes after each PDO pick the twin's corrupted byte).
+    def cp_sync():
+        return bytes([5, 0, 0x05]) + struct.pack("<h", 0)
+
+    def cp_cmd(cw, mode, start=0, sid=0):
+        return bytes([0]) + struct.pack("<HbBB", cw, mode, start, sid) + bytes([1, 0x20])
+
+    def cp_enable(mode):
+        b = cp_sync() + bytes([3])
+        for cw in (0x06, 0x07, 0x0F):
+            b += cp_cmd(cw, mode) + cp_sync()
+        return b + cp_sync()
+
+    pp = bytes([2, 3, 0xFF, 250]) + cp_enable(1)
+    pp += bytes([1, 1]) + struct.pack("<iH", 3000000, 300) + bytes([2, 0x11]) + cp_sync()
+    pp += cp_cmd(0x1F, 1, 0, 1) + cp_sync() * 40 + cp_cmd(0x0F, 1, 0, 1) + cp_sync() * 5
+    write("fuzz_command_port", "seed-pp-move", pp)
+    csp = bytes([2, 3, 0xFF, 250]) + cp_enable(8)
+    sync = 5
+    for i in range(30):
+        if i % 4 == 0:
+            tag = sync + 9
+            csp += bytes([2, tag]) + struct.pack("<ih", 10000 * i, 100) + struct.pack("<ih", 2000, 0)
+            csp += bytes([3, 0x40])
+        csp += cp_sync()
+        sync += 1
+    write("fuzz_command_port", "seed-csp-stream", csp + cp_sync() * 30)
+    # The stream file of `dservo stream`: first byte 0x01 = joints 1,2,3 at P = 1 ms, 0x04 = joint 1 at P = 4 ms.
+    write("fuzz_stream_file", "seed-three-joints", bytes([0x01]) +
+          b"# three joints\nt_s,q1_rad,qd1_rad_s,qdd1_rad_s2,tau1_Nm,q2_rad,qd2_rad_s,qdd2_rad_s2,q3_rad,qd3_rad_s,qdd3_rad_s2\n"
+          b"0,0,0,0,1.5,0.1,0,0,-0.2,0,0\n0.001,0.0001,0.2,3,1.4,0.1,0,0,-0.2,0,0\n0.002,0.0002,0,0,1.3,0.1,0,0,-0.2,0,0\n")
+    write("fuzz_stream_file", "seed-crlf-any-order", bytes([0x04]) +
+          b"qdd1_rad_s2,t_s,q1_rad,qd1_rad_s\r\n0,0,0.5,0\r\n-2,0.004,0.51,0.1\r\n0,0.008,0.52,0\r\n")
     write("fuzz_ff_table", "seed-table", bytes([1]) + b"# planned\nt_s,d_Nm\n0,0.5\n0.001,-1.25\n0.002,3\n")
     write("fuzz_ff_table", "seed-crlf", bytes([0]) + b"t_s,d_Nm\r\n0,1e3\r\n0.0001,-1e4\r\n")
 

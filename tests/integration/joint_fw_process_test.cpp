@@ -6,6 +6,8 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <map>
 #include <regex>
@@ -16,7 +18,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include "dservo/buslink/frame_bridge.hpp"
+#include "dservo/hal/bus_factory.h"
+#include "dservo/protocol/protocol.hpp"
+
 #include "process.hpp"
+#include "run_command.hpp"
 
 namespace {
 
@@ -26,17 +33,18 @@ using dservo::test::spawn;
 using dservo::test::wait_exit;
 
 // The numeric fields of the summary JSON, nested keys as "outer.inner".
+// Every number of an object, nested objects' keys joined with '.'.
+void collect_numbers(const nlohmann::json& o, const std::string& prefix, std::map<std::string, double>& out) {
+  for (const auto& [k, v] : o.items()) {
+    if (v.is_number()) out[prefix + k] = v.get<double>();
+    if (v.is_object()) collect_numbers(v, prefix + k + ".", out);
+  }
+}
+
 std::map<std::string, double> json_numbers(const std::string& text) {
   std::map<std::string, double> out;
   const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
-  if (!j.is_object()) return out;
-  for (const auto& [k, v] : j.items()) {
-    if (v.is_number()) out[k] = v.get<double>();
-    if (!v.is_object()) continue;
-    for (const auto& [k2, v2] : v.items()) {
-      if (v2.is_number()) out[k + "." + k2] = v2.get<double>();
-    }
-  }
+  if (j.is_object()) collect_numbers(j, "", out);
   return out;
 }
 
@@ -106,6 +114,36 @@ class JointFwProcesses : public ::testing::Test {
     EXPECT_EQ(r.fw_rc, 0) << slurp(dir_ + "/" + tag + "-fw.log");
     EXPECT_EQ(r.drive_rc, 0) << slurp(dir_ + "/" + tag + "-drive.log");
     return r;
+  }
+  // Stops a running firmware (SIGTERM: exit 0) and its stand-in drive (logs `tag`-fw.log,
+  // `tag`-drive.log); the drive's motor ends within 1 mrad of `q_rad`.
+  void stop_and_expect_drive_at(Child& fw, Child& drive, const std::string& tag, double q_rad) {
+    kill(fw.pid, SIGTERM);
+    EXPECT_EQ(wait_exit(fw), 0) << slurp(dir_ + "/" + tag + "-fw.log");
+    kill(drive.pid, SIGTERM);
+    wait_exit(drive);
+    const auto d = result_line(slurp(dir_ + "/" + tag + "-drive.log"));
+    ASSERT_TRUE(d.count("q_final_rad"));
+    EXPECT_NEAR(d.at("q_final_rad"), q_rad, 1e-3);
+  }
+  // A commanded dservo-fw (joint1-realtime.yaml with a `command` section, its summary in
+  // dir/TAG-fw.json) and the stand-in drive in real time on a new broker's bus, for the terminal
+  // commands to act on.
+  struct Commanded {
+    Child drive, fw;
+  };
+  Commanded start_commanded(const std::string& tag) {
+    start_broker();
+    const std::string cfg = config_with("joint1-realtime.yaml", "command:\n");
+    Commanded c;
+    c.drive = spawn({STANDIN_DRIVE_EXE, "--bus", bus(), "--mode", "realtime", "--cycles", "600000", "--wait-ms", "50",
+                     "--rpdo-timeout-cycles", "100000"},
+                    dir_ + "/" + tag + "-drive.log");
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    c.fw = spawn({DSERVO_FW_EXE, "--config", cfg, "--bus", bus(), "--mode", "realtime", "--summary",
+                  dir_ + "/" + tag + "-fw.json"},
+                 dir_ + "/" + tag + "-fw.log");
+    return c;
   }
   // A config variant written next to the example (same folder: relative table paths hold).
   std::string config_with(const std::string& from, const std::string& extra) {
@@ -197,11 +235,18 @@ TEST_F(JointFwProcesses, RealtimeOneKilohertzForTenSecondsCountsEveryFrame) {
   const double received = r.fw.at("feedback.ok") + r.fw.at("feedback.ok_some_lost") +
                           r.fw.at("feedback.initial") + r.fw.at("frames_rejected.total");
   // The drive runs on its own 1 ms timer and produces the SYNC; the firmware steps on that SYNC
-  // (sync_runner.hpp). The drive's last frame may still be on its way when the firmware ends
-  // its last cycle. Nothing is corrupted or out of sequence. A firmware that was not scheduled
-  // for more than a period takes two SYNCs at once and finds the older cycle's TPDO1 late:
-  // counted.
-  EXPECT_LE(r.drive.at("tpdo1_sent") - received, 1);
+  // (sync_runner.hpp). The frames the firmware never read are those still on their way when the
+  // SIGTERM came: the feedback of the last SYNC it took, and of each SYNC after it (a firmware
+  // not scheduled in the drive's last milliseconds on the loaded machine; the ASan stage of the
+  // CI run read 2 missing). Nothing is corrupted or out of sequence. A firmware that was not
+  // scheduled for more than a period takes two SYNCs at once and finds the older cycle's TPDO1
+  // late: counted.
+  const double sync_cycles = r.fw.at("sync_cycles");
+  EXPECT_LE(sync_cycles, r.drive.at("cycles"));
+  EXPECT_GE(sync_cycles, r.fw.at("cycles"));
+  std::printf("realtime: drive SYNCs=%g firmware took %g; feedback sent=%g read=%g\n",
+              r.drive.at("cycles"), sync_cycles, r.drive.at("tpdo1_sent"), received);
+  EXPECT_LE(r.drive.at("tpdo1_sent") - received, 1 + (r.drive.at("cycles") - sync_cycles));
   EXPECT_GE(r.drive.at("tpdo1_sent") - received, 0);
   EXPECT_EQ(r.fw.at("feedback.lost_frames"), 0);
   EXPECT_EQ(r.fw.at("frames_rejected.wrong_crc"), 0);
@@ -250,6 +295,288 @@ TEST_F(JointFwProcesses, BadConfigExitsWithStatusTwoNamingFileLineAndField) {
   const std::string log = slurp(dir_ + "/bad.log");
   EXPECT_NE(log.find("cfg.yaml:"), std::string::npos) << log;
   EXPECT_NE(log.find("bogus_key: unknown key"), std::string::npos) << log;
+}
+
+}  // namespace
+
+namespace {
+
+namespace dp = dservo::protocol;
+namespace sys = dservo::protocol::system;
+
+// A commanded dservo-fw (the example with a `command` section) on the loopback bus in real
+// time with the stand-in drive, and this test as its supervisor: a bus node that speaks only the
+// protocol (firmware/protocol README, "The commandable joint"). It enables the controller, gives
+// it a PP move to 0.3 rad in 0.8 s starting at a SYNC counter 30 cycles ahead, and reads the
+// joint's TPDO1 status and TPDO2 position; the drive's final position is the plant's truth.
+TEST_F(JointFwProcesses, RealtimeCommandedJointTakesAMoveFromItsSupervisor) {
+  start_broker();
+  const std::string cfg = config_with("joint1-realtime.yaml", "command: {slot_period: 1}\n");
+  const std::string tag = "cmd";
+  Child drive = spawn({STANDIN_DRIVE_EXE, "--bus", bus(), "--mode", "realtime", "--cycles", "4000",
+                       "--wait-ms", "50", "--rpdo-timeout-cycles", "100000"},
+                      dir_ + "/" + tag + "-drive.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  Child fw = spawn({DSERVO_FW_EXE, "--config", cfg, "--bus", bus(), "--mode", "realtime", "--summary",
+                    dir_ + "/" + tag + ".json"},
+                   dir_ + "/" + tag + "-fw.log");
+  dservo::hal::OpenResult sup = dservo::hal::open_bus(bus());
+  ASSERT_TRUE(sup) << sup.error;
+  const uint8_t node = 0x41;
+  dp::E2ESender cmd_tx{}, sp_tx{};
+  dp::E2ECheckerState status_rx{}, position_rx{};
+  sys::e2e_expect_counter_zero(status_rx);
+  sys::e2e_expect_counter_zero(position_rx);
+  auto send = [&](const dp::Frame& f) {
+    dservo::hal::CanFrame h;
+    ASSERT_TRUE(dservo::buslink::to_hal(f, h));
+    ASSERT_EQ(sup.bus->send(h, dservo::hal::Timeout::from_ms(10)), dservo::hal::Status::ok);
+  };
+  auto command = [&](uint16_t cw, uint8_t start, uint8_t id) {
+    dp::Frame f;
+    ASSERT_EQ(sys::encode_command(node, {cw, 1, start, id}, cmd_tx, f), dp::CodecStatus::kOk);
+    send(f);
+  };
+  uint8_t sync = 0;
+  long syncs = 0, statuses = 0;
+  sys::Status status{};
+  double position_rad = 0;
+  uint8_t start = 0;
+  long move_sent_at = -1, reached_at = -1;
+  // Target reached means within the position window (0x6067, 1 mrad): the joint is then read
+  // on for 300 SYNCs more, holding, before its position is judged.
+  const auto t_end = std::chrono::steady_clock::now() + std::chrono::seconds(6);
+  while (std::chrono::steady_clock::now() < t_end && (reached_at < 0 || syncs < reached_at + 300)) {
+    dservo::hal::CanFrame h;
+    if (sup.bus->receive(h, dservo::hal::Timeout::from_ms(20)) != dservo::hal::Status::ok) continue;
+    dp::Frame f;
+    if (!dservo::buslink::to_protocol(h, f)) continue;
+    dp::sync::Sync m;
+    if (f.id == dp::kSyncCobId && dp::sync::decode_sync(f, m) && m.has_counter) {
+      sync = m.counter;
+      ++syncs;
+      if (syncs % 100 == 1) {
+        dp::Frame hb;
+        dp::nmt::encode_heartbeat(sys::kSupervisorNodeId, dp::nmt::NodeState::kOperational, hb);
+        send(hb);
+      }
+      // Shutdown, Switch on, Enable operation, 20 SYNCs apart, once the joint reports.
+      if (statuses > 0 && syncs == 200) command(dp::cia402::cw::kCmdShutdown, 0, 0);
+      if (syncs == 220) command(dp::cia402::cw::kCmdSwitchOn, 0, 0);
+      if (syncs == 240) command(dp::cia402::cw::kCmdEnableOperation, 0, 0);
+      if (syncs == 400) {
+        dp::Frame p;
+        ASSERT_EQ(sys::encode_setpoint(node, {3, sys::position_to_raw(0.3).raw, 800}, sp_tx, p), dp::CodecStatus::kOk);
+        send(p);
+      }
+      if (syncs == 402) {
+        start = sys::sync_add(sync, 30, 240);
+        command(dp::cia402::cw::kCmdEnableOperation | dp::cia402::cw::kNewSetpoint, start, 3);
+        move_sent_at = syncs;
+      }
+      continue;
+    }
+    if (sys::receive_status(node, sys::status_checker_config(node), status_rx, f, status).status ==
+        dp::CodecStatus::kOk) {
+      ++statuses;
+      if (reached_at < 0 && move_sent_at > 0 && syncs > move_sent_at + 100 &&
+          (status.statusword & dp::cia402::sw::kTargetReached)) {
+        reached_at = syncs;
+      }
+      continue;
+    }
+    sys::PositionReport pr;
+    if (sys::receive_position(node, sys::position_checker_config(node), position_rx, f, pr).status ==
+        dp::CodecStatus::kOk) {
+      position_rad = sys::position_from_raw(pr.position_actual);
+    }
+  }
+  kill(fw.pid, SIGTERM);
+  const int fw_rc = wait_exit(fw);
+  kill(drive.pid, SIGTERM);
+  wait_exit(drive);
+  const auto d = result_line(slurp(dir_ + "/" + tag + "-drive.log"));
+  std::printf("commanded: %ld SYNCs, %ld status frames, target reached %ld SYNCs after the command, joint at %.6f rad (drive %.6f)\n",
+              syncs, statuses, reached_at - move_sent_at, position_rad, d.count("q_final_rad") ? d.at("q_final_rad") : -1.0);
+  EXPECT_EQ(fw_rc, 0) << slurp(dir_ + "/" + tag + "-fw.log");
+  ASSERT_GT(statuses, 100);
+  ASSERT_GT(reached_at, 0) << "statusword 0x" << std::hex << status.statusword;
+  EXPECT_GE(reached_at - move_sent_at, 30 + 800 - 50);  // it started at the named SYNC and took its 0.8 s
+  EXPECT_NEAR(position_rad, 0.3, 1e-3);
+  ASSERT_TRUE(d.count("q_final_rad"));
+  EXPECT_NEAR(d.at("q_final_rad"), 0.3, 1e-3);
+}
+
+}  // namespace
+
+namespace {
+
+// The terminal commands against a running commanded joint (dservo-fw with the stand-in drive in
+// real time on the loopback bus): `dservo status` reads it, `dservo move` moves it (the drive's
+// motor is the truth of where it went), a second `dservo move` (a new session) moves it back,
+// `dservo stop` brings it to Quick stop active, and `dservo status --json` says so.
+TEST_F(JointFwProcesses, TerminalCommandsMoveAndStopARunningJoint) {
+  Commanded c = start_commanded("term");
+  const std::string dservo = std::string(DSERVO_EXE) + " ";
+  const std::string on = " --bus " + bus() + " --joints 1 --timeout-s 20";
+  const auto st = dservo::test::run_command_split(dservo + "status" + on);
+  EXPECT_EQ(st.status, 0) << st.err;
+  EXPECT_NE(st.out.find("joint 1: Switch on disabled"), std::string::npos) << st.out;
+  const auto mv = dservo::test::run_command_split(dservo + "move" + on + " --to 0.25 --duration-s 0.6");
+  EXPECT_EQ(mv.status, 0) << mv.out << mv.err;
+  // "joint 1: Operation enabled, PP, target reached, q = 0.249855 rad, ...": within the
+  // position window (0x6067, 1 mrad) of the target, plus the 1e-7 rad LSB of TPDO2.
+  const auto q_of = [](const std::string& out) {
+    std::smatch m;
+    return std::regex_search(out, m, std::regex("target reached, q = (-?[0-9.]+) rad")) ? std::stod(m[1]) : 1e9;
+  };
+  EXPECT_NE(mv.out.find("joint 1: Operation enabled, PP, target reached"), std::string::npos) << mv.out;
+  EXPECT_NEAR(q_of(mv.out), 0.25, 1e-3 + 1e-7) << mv.out;
+  const auto back = dservo::test::run_command_split(dservo + "move" + on + " --to -0.1 --duration-s 0.4");
+  EXPECT_EQ(back.status, 0) << back.out << back.err;
+  EXPECT_NEAR(q_of(back.out), -0.1, 1e-3 + 1e-7) << back.out;
+  const auto stop = dservo::test::run_command_split(dservo + "stop" + on);
+  EXPECT_EQ(stop.status, 0) << stop.out << stop.err;
+  const auto js = dservo::test::run_command_split(dservo + "status" + on + " --json");
+  EXPECT_EQ(js.status, 0) << js.err;
+  const nlohmann::json j = nlohmann::json::parse(js.out, nullptr, false);
+  ASSERT_TRUE(j.is_array()) << js.out;
+  EXPECT_EQ(j[0]["state"], "Quick stop active");
+  EXPECT_NEAR(j[0]["q_rad"].get<double>(), -0.1, 1e-3);
+  const auto bad = dservo::test::run_command_split(dservo + "move" + on + " --to 0.1,0.2");
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.err.find("--to has 2 targets for 1 joints"), std::string::npos) << bad.err;
+  ASSERT_NO_FATAL_FAILURE(stop_and_expect_drive_at(c.fw, c.drive, "term", -0.1));
+  // Nobody on the bus: a clear error and exit 1.
+  const auto none = dservo::test::run_command_split(dservo + "status --bus loopback:nobody-" + name_ + " --joints 1 --timeout-s 0.5");
+  EXPECT_EQ(none.status, 1);
+  EXPECT_FALSE(none.err.empty());
+}
+
+// dservo sdo against a running commanded joint (its controller's SDO server at run time): the
+// identity and a profile limit read back, a write read back, the refusals as CiA 301 aborts
+// (exit 3), a malformed object name (exit 2); the fw summary counts what it answered.
+TEST_F(JointFwProcesses, TerminalSdoReadsAndWritesTheControllersObjects) {
+  Commanded c = start_commanded("sdo");
+  const std::string sdo = std::string(DSERVO_EXE) + " sdo --bus " + bus() + " --joints 1 --timeout-s 20 ";
+  const auto id = dservo::test::run_command_split(sdo + "0x1018:2");
+  EXPECT_EQ(id.status, 0) << id.out << id.err;
+  EXPECT_NE(id.out.find("joint 1: 0x1018:2 (Product code) = 1088 (0x00000440)"), std::string::npos) << id.out;
+  const auto v0 = dservo::test::run_command_split(sdo + "0x6081");
+  EXPECT_NE(v0.out.find("= 1000000 (0x000F4240)"), std::string::npos) << v0.out << v0.err;  // 1 rad/s configured
+  const auto w = dservo::test::run_command_split(sdo + "0x6081 --write 250000");
+  EXPECT_EQ(w.status, 0) << w.out << w.err;
+  EXPECT_NE(w.out.find("written: 250000"), std::string::npos) << w.out;
+  const auto v1 = dservo::test::run_command_split(sdo + "0x6081");
+  EXPECT_NE(v1.out.find("= 250000 (0x0003D090)"), std::string::npos) << v1.out << v1.err;
+  const auto ro = dservo::test::run_command_split(sdo + "0x1000 --write 1");
+  EXPECT_EQ(ro.status, 3) << ro.out << ro.err;
+  EXPECT_NE(ro.out.find("abort 0x06010002, attempt to write a read-only object"), std::string::npos) << ro.out;
+  const auto none = dservo::test::run_command_split(sdo + "0x2000");
+  EXPECT_EQ(none.status, 3) << none.out << none.err;
+  EXPECT_NE(none.out.find("abort 0x06020000"), std::string::npos) << none.out;
+  const auto bad = dservo::test::run_command_split(sdo + "0x6081:x");
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.err.find("an object is INDEX or INDEX:SUB"), std::string::npos) << bad.err;
+  ASSERT_NO_FATAL_FAILURE(stop_and_expect_drive_at(c.fw, c.drive, "sdo", 0.0));
+  const auto fwj = json_numbers(slurp(dir_ + "/sdo-fw.json"));
+  EXPECT_EQ(fwj.at("command.sdo.requests"), 6);
+  EXPECT_EQ(fwj.at("command.sdo.aborts"), 2);
+  EXPECT_EQ(fwj.at("command.sdo.writes"), 1);
+}
+
+// dservo stream against a running commanded joint: a move to where the stream begins, the
+// stream (a quintic in knots every 4 ms, written here), then halt and release, a move in PP
+// after the stream, a reset with no fault, and the refusals of bad stream files.
+TEST_F(JointFwProcesses, TerminalStreamFollowsAFileAndTheJointMovesInPpAfterIt) {
+  Commanded c = start_commanded("stream");
+  const std::string dservo = std::string(DSERVO_EXE) + " ";
+  const std::string on = " --bus " + bus() + " --joints 1 --timeout-s 20";
+  const auto mv = dservo::test::run_command_split(dservo + "move" + on + " --to 0.2 --duration-s 0.4");
+  ASSERT_EQ(mv.status, 0) << mv.out << mv.err;
+  // The stream: 0.2 -> 0.5 rad in 0.6 s, a quintic sampled every 4 ms, with a torque offset.
+  const std::string file = dir_ + "/stream.csv";
+  {
+    std::ofstream f(file);
+    f << "t_s,q1_rad,qd1_rad_s,qdd1_rad_s2,tau1_Nm\n";
+    const int n = 151;
+    for (int i = 0; i < n; ++i) {
+      const double t = i * 0.004, s = t / 0.6;
+      const double q = 0.2 + 0.3 * (10 * s * s * s - 15 * s * s * s * s + 6 * s * s * s * s * s);
+      const double qd = 0.3 / 0.6 * (30 * s * s - 60 * s * s * s + 30 * s * s * s * s);
+      const double qdd = 0.3 / 0.36 * (60 * s - 180 * s * s + 120 * s * s * s);
+      const bool end = i == 0 || i == n - 1;
+      char row[160];
+      std::snprintf(row, sizeof row, "%.3f,%.9f,%.9f,%.9f,%.3f\n", t, end ? (i == 0 ? 0.2 : 0.5) : q, end ? 0.0 : qd,
+                    end ? 0.0 : qdd, 0.5 * s);
+      f << row;
+    }
+  }
+  const auto st = dservo::test::run_command_split(dservo + "stream " + file + on);
+  EXPECT_EQ(st.status, 0) << st.out << st.err;
+  EXPECT_NE(st.out.find("stream: 151 knots per joint every 4 ms"), std::string::npos) << st.out;
+  // The joint holds the stream's last knot, 0.5 rad: within the 1 mrad position window of it.
+  // It is read until it is (at most 20 reads, 50 ms apart): on a loaded machine a single read
+  // once found the joint still 1.1 mrad past it (46 missed deadlines in that run, a CI release
+  // stage with another test beside it).
+  nlohmann::json j;
+  for (int read = 0; read < 20; ++read) {
+    const auto js = dservo::test::run_command_split(dservo + "status" + on + " --json");
+    ASSERT_EQ(js.status, 0) << js.err;
+    j = nlohmann::json::parse(js.out, nullptr, false);
+    ASSERT_TRUE(j.is_array()) << js.out;
+    if (std::fabs(j[0]["q_rad"].get<double>() - 0.5) <= 1e-3) break;
+    std::printf("status read %d: q = %.6f rad, not yet within 1 mrad of 0.5\n", read + 1, j[0]["q_rad"].get<double>());
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_EQ(j[0]["state"], "Operation enabled");
+  EXPECT_EQ(j[0]["mode"], 8);  // CSP
+  EXPECT_FALSE(j[0]["link_stop"].get<bool>());
+  EXPECT_NEAR(j[0]["q_rad"].get<double>(), 0.5, 1e-3);
+  // Halt and release, then a PP move (the mode changes back after the stream).
+  const auto h = dservo::test::run_command_split(dservo + "halt" + on);
+  EXPECT_EQ(h.status, 0) << h.out << h.err;
+  const auto hr = dservo::test::run_command_split(dservo + "halt --release" + on);
+  EXPECT_EQ(hr.status, 0) << hr.out << hr.err;
+  const auto back = dservo::test::run_command_split(dservo + "move" + on + " --to 0.1 --duration-s 0.4");
+  EXPECT_EQ(back.status, 0) << back.out << back.err;
+  EXPECT_NE(back.out.find("joint 1: Operation enabled, PP, target reached"), std::string::npos) << back.out;
+  const auto rs = dservo::test::run_command_split(dservo + "reset" + on);
+  EXPECT_EQ(rs.status, 0) << rs.out << rs.err;
+  EXPECT_NE(rs.out.find("reset: no joint in Fault"), std::string::npos) << rs.out;
+  // The file begins at 0.2 rad, the joint is at 0.1: refused, nothing sent.
+  const auto far = dservo::test::run_command_split(dservo + "stream " + file + on);
+  EXPECT_EQ(far.status, 2);
+  // (The joint is where its move reported target reached: within the 1 mrad window of 0.1.)
+  EXPECT_TRUE(std::regex_search(far.err, std::regex("q1_rad of the first row is 0\\.200000 rad but joint 1 is at "
+                                                    "0\\.(09[89]|10[01])[0-9]* rad .*move it there first")))
+      << far.err;
+  {
+    std::ofstream f(dir_ + "/bad.csv");
+    f << "t_s,q1_rad,qd1_rad_s,qdd1_rad_s2\n0,0.1,0,0\n0.004,0.1,oops,0\n";
+  }
+  const auto bad = dservo::test::run_command_split(dservo + "stream " + dir_ + "/bad.csv" + on);
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.err.find("bad.csv:3: qd1_rad_s: 'oops' is not a finite number"), std::string::npos) << bad.err;
+  ASSERT_NO_FATAL_FAILURE(stop_and_expect_drive_at(c.fw, c.drive, "stream", 0.1));
+  const auto fwj = json_numbers(slurp(dir_ + "/stream-fw.json"));
+  EXPECT_EQ(fwj.at("command.link_stops"), 0);
+  EXPECT_EQ(fwj.at("command.stream_gaps"), 0);
+  // Every knot (the opening copy and 151) received, or dropped and counted by reason (a knot
+  // the real-time supervisor sent too late on a loaded machine). Each received knot became a
+  // segment, unless the firmware skipped the cycles in which it was next (it then takes the
+  // knot as the one in force: the ASan stage of a CI run had 152 knots, 151 segments and 86
+  // missed deadlines).
+  double dropped = 0;
+  for (const char* k : {"incomplete", "rejected_frames", "late_or_early", "bad_tag", "duplicate", "overflowed"}) {
+    dropped += fwj.at(std::string("command.knots_dropped.") + k);
+  }
+  const double knots = fwj.at("command.knots"), segments = fwj.at("command.segments");
+  std::printf("stream: knots %g, segments %g, knots dropped %g, deadline misses %g\n", knots, segments, dropped,
+              fwj.at("deadline_misses"));
+  EXPECT_GE(knots + dropped, 152);
+  EXPECT_LE(segments, knots);
+  EXPECT_GE(segments + fwj.at("deadline_misses"), knots);
 }
 
 }  // namespace

@@ -3,6 +3,12 @@ dservo_add_test(dservo_joint_tests unit
   SOURCES joint_test.cpp
   LIBS dservo_joint dservo_buslink dservo_alloc_count)
 target_compile_features(dservo_joint_tests PRIVATE cxx_std_20)
+dservo_add_test(dservo_joint_commanded_motion_tests unit
+  SOURCES commanded_motion_test.cpp
+  LIBS dservo_joint)
+dservo_add_test(dservo_joint_commanded_tests unit
+  SOURCES commanded_joint_test.cpp
+  LIBS dservo_joint dservo_buslink)
 dservo_add_test(dservo_joint_supervision_tests unit
   SOURCES supervision_test.cpp
   LIBS dservo_joint dservo_buslink)

@@ -309,6 +309,14 @@ TEST(FwConfig, RealtimeFeedbackWaitIsPartOfThePeriod) {
   AppConfig d;
   ASSERT_TRUE(parse_config(kGood, "j.yaml", d).ok);
   EXPECT_DOUBLE_EQ(d.realtime_feedback_wait_us, 0.5 * d.joint.servo.period_s * 1e6);
+  // At a period other than the default 1 ms (whose half is also AppConfig's initial 500 us):
+  // half of it, with no realtime block and with one that leaves the wait out.
+  for (const char* realtime : {"", "realtime: {}\n"}) {
+    AppConfig p;
+    const ConfigResult rp = parse_config(std::string(kGood) + "period_s: 0.002\n" + realtime, "j.yaml", p);
+    ASSERT_TRUE(rp.ok) << rp.error;
+    EXPECT_DOUBLE_EQ(p.realtime_feedback_wait_us, 1000.0) << "with '" << realtime << "'";
+  }
   AppConfig c;
   const ConfigResult r = parse_config(std::string(kGood) + "realtime: {feedback_wait_us: 300}\n", "j.yaml", c);
   ASSERT_TRUE(r.ok) << r.error;
@@ -316,6 +324,49 @@ TEST(FwConfig, RealtimeFeedbackWaitIsPartOfThePeriod) {
   const std::string e = error_of(std::string(kGood) + "realtime: {feedback_wait_us: 950}\n");
   EXPECT_NE(e.find("realtime.feedback_wait_us: 950 outside the allowed range [1, 900]"), std::string::npos) << e;
   EXPECT_NE(error_of(std::string(kGood) + "realtime: {wait: 3}\n").find("realtime"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace dservo::app
+
+namespace dservo::app {
+namespace {
+
+// The `command` section: present makes the joint commanded; each key lands in its object, and
+// a knot or slot period that does not divide the SYNC counter's overflow is refused by name.
+TEST(FwConfig, CommandSectionMakesTheJointCommandedWithItsObjects) {
+  AppConfig plain;
+  ASSERT_TRUE(parse_config(kGood, "j.yaml", plain).ok);
+  EXPECT_FALSE(plain.joint.commanded);
+  AppConfig c;
+  const std::string t = std::string(kGood) +
+                        "command: {knot_period_ms: 2, gap_limit_knots: 5, supervisor_heartbeat_ms: 300,"
+                        " slot_period: 3, profile: trapezoid, profile_velocity_rad_s: 0.5,"
+                        " quick_stop_deceleration_rad_s2: 8, stop_jerk_rad_s3: 80}\n";
+  const ConfigResult r = parse_config(t, "j.yaml", c);
+  ASSERT_TRUE(r.ok) << r.error;
+  EXPECT_TRUE(c.joint.commanded);
+  EXPECT_EQ(c.joint.command.knot_period, 2);
+  EXPECT_EQ(c.joint.command.gap_limit, 5);
+  EXPECT_EQ(c.joint.command.supervisor_heartbeat, 0x007F012Cu);  // node 0x7F, 300 ms (0x1016.1)
+  EXPECT_EQ(c.joint.command.slot_period, 3);
+  EXPECT_EQ(c.joint.command.profile_type, 0);
+  EXPECT_EQ(c.joint.command.profile_velocity_rad_s, 0.5);
+  EXPECT_EQ(c.joint.command.quick_stop_deceleration_rad_s2, 8);
+  EXPECT_EQ(c.joint.command.stop_jerk_rad_s3, 80);
+  AppConfig bare;
+  ASSERT_TRUE(parse_config(std::string(kGood) + "command:\n", "j.yaml", bare).ok);
+  EXPECT_TRUE(bare.joint.commanded);
+  EXPECT_EQ(error_of(std::string(kGood) + "command: {knot_period_ms: 7}\n"),
+            "j.yaml:12: command.knot_period_ms: 7 does not divide the SYNC counter overflow 240 (allowed: 1, 2, 3, 4, 5, 6, 8, 10, 12, 15, 16, 20, 24, 30, 40, 48, 60, 80, 120, 240)");
+  EXPECT_NE(error_of(std::string(kGood) + "command: {gap_limit_knots: 13}\n").find("j.yaml:12: command.gap_limit_knots"),
+            std::string::npos);
+  EXPECT_NE(error_of(std::string(kGood) + "command: {speed: 1}\n").find("j.yaml:12: command.speed: unknown key"),
+            std::string::npos);
+  const std::string table_too = error_of(std::string(kGood) + "command:\ndisturbance_feedforward: {table: t.csv}\n");
+  EXPECT_NE(table_too.find("j.yaml:13: disturbance_feedforward.table: a commanded joint (command) takes its torque"),
+            std::string::npos)
+      << table_too;
 }
 
 }  // namespace

@@ -99,20 +99,37 @@ joint::JointConfig config() {
   return c;
 }
 
-TEST(RunnerLoss, NoSyncForTheConfiguredPeriodsOfTheClockIsSyncLost) {
+// Every test's node: the textbook joint (config() above) initialised and started, its boot-up
+// sent on a scripted bus in virtual time. A test then queues the bus's frames (start() only
+// sends, so their order does not matter) and runs a runner on `port`.
+class RunnerLoss : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ASSERT_TRUE(j.init(config()).ok());
+    port.start();
+  }
+
+  // The run control of a runner that would wait on forever: the bus stops it once the clock
+  // passes `stop_after_ns`.
+  app::RunControl stopped_at_ns(hal::TimeNs stop_after_ns) {
+    bus.stop = &stop;
+    bus.stop_after_ns = stop_after_ns;
+    app::RunControl ctl;
+    ctl.stop = &stop;
+    return ctl;
+  }
+
   hal::ManualClock clock;
-  ScriptedBus bus(clock);
-  queue_syncs(bus, 5);
-  std::atomic<bool> stop{false};  // a runner that waits on forever is stopped at 10 s
-  bus.stop = &stop;
-  bus.stop_after_ns = 10'000'000'000;
+  ScriptedBus bus{clock};
+  std::atomic<bool> stop{false};
   joint::Joint<D> j;
-  ASSERT_TRUE(j.init(config()).ok());
-  app::JointPort<D> port(j, bus, nullptr);
-  port.start();
+  app::JointPort<D> port{j, bus, nullptr};
+};
+
+TEST_F(RunnerLoss, NoSyncForTheConfiguredPeriodsOfTheClockIsSyncLost) {
+  queue_syncs(bus, 5);
+  const app::RunControl ctl = stopped_at_ns(10'000'000'000);  // a runner that waits on forever is stopped at 10 s
   app::SyncRunner<D> runner(port, clock, app::SyncRunnerConfig{});
-  app::RunControl ctl;
-  ctl.stop = &stop;
   const app::RunEnd end = runner.run(ctl);
   EXPECT_EQ(end, app::RunEnd::kSyncLost);
   // The last SYNC came at 5 ms; the loss is declared at exactly 50 periods after it.
@@ -125,33 +142,17 @@ TEST(RunnerLoss, NoSyncForTheConfiguredPeriodsOfTheClockIsSyncLost) {
   EXPECT_EQ(port.last_outputs().telemetry.fault, joint::FaultKind::kSyncLost);
 }
 
-TEST(RunnerLoss, BeforeTheFirstSyncTheNodeWaits) {
-  hal::ManualClock clock;
-  ScriptedBus bus(clock);
-  std::atomic<bool> stop{false};
-  bus.stop = &stop;
-  bus.stop_after_ns = 2'000'000'000;  // 2 s of the clock, 40x the SYNC timeout
-  joint::Joint<D> j;
-  ASSERT_TRUE(j.init(config()).ok());
-  app::JointPort<D> port(j, bus, nullptr);
-  port.start();
+TEST_F(RunnerLoss, BeforeTheFirstSyncTheNodeWaits) {
+  const app::RunControl ctl = stopped_at_ns(2'000'000'000);  // 2 s of the clock, 40x the SYNC timeout
   app::SyncRunner<D> runner(port, clock, app::SyncRunnerConfig{});
-  app::RunControl ctl;
-  ctl.stop = &stop;
   EXPECT_EQ(runner.run(ctl), app::RunEnd::kStopped);
   EXPECT_GE(clock.now_ns(), 2'000'000'000);
   EXPECT_EQ(j.fault(), joint::FaultKind::kNone);
 }
 
-TEST(RunnerLoss, ADisconnectedBusIsBusLostAtOnce) {
-  hal::ManualClock clock;
-  ScriptedBus bus(clock);
+TEST_F(RunnerLoss, ADisconnectedBusIsBusLostAtOnce) {
   queue_syncs(bus, 3);
   bus.disconnect_when_empty = true;
-  joint::Joint<D> j;
-  ASSERT_TRUE(j.init(config()).ok());
-  app::JointPort<D> port(j, bus, nullptr);
-  port.start();
   app::SyncRunner<D> runner(port, clock, app::SyncRunnerConfig{});
   EXPECT_EQ(runner.run(app::RunControl{}), app::RunEnd::kBusLost);
   EXPECT_EQ(clock.now_ns(), 3'000'000);  // no wait after the last frame
@@ -163,25 +164,15 @@ TEST(RunnerLoss, ADisconnectedBusIsBusLostAtOnce) {
 // Realtime runs the same loop on the SYNC, with a short wait for feedback: the cycle is the
 // SYNC count (not the clock's periods), every stepped SYNC has its SYNC-to-command time
 // measured, and no SYNC for 50 periods of the clock is sync_lost in the cycle after the last.
-TEST(RunnerLoss, RealtimeStepsOnTheSyncAndMeasuresSyncToCommand) {
-  hal::ManualClock clock;
-  ScriptedBus bus(clock);
+TEST_F(RunnerLoss, RealtimeStepsOnTheSyncAndMeasuresSyncToCommand) {
   bus.per_frame_ns = 3'000'000;  // a SYNC every 3 ms of the clock: the cycle counts SYNCs
   bus.timed = true;
   queue_syncs(bus, 3);
-  std::atomic<bool> stop{false};
-  bus.stop = &stop;
-  bus.stop_after_ns = 10'000'000'000;
-  joint::Joint<D> j;
-  ASSERT_TRUE(j.init(config()).ok());
-  app::JointPort<D> port(j, bus, nullptr);
-  port.start();
+  const app::RunControl ctl = stopped_at_ns(10'000'000'000);
   app::SyncRunnerConfig rc;
   rc.feedback_wait_ms = 0.5;
   rc.measure_latency = true;
   app::SyncRunner<D> runner(port, clock, rc);
-  app::RunControl ctl;
-  ctl.stop = &stop;
   EXPECT_EQ(runner.run(ctl), app::RunEnd::kSyncLost);
   EXPECT_EQ(runner.cycle(), 2u);  // three SYNCs: cycles 0, 1, 2
   EXPECT_EQ(runner.sync_to_command().samples(), 3u);
@@ -193,14 +184,8 @@ TEST(RunnerLoss, RealtimeStepsOnTheSyncAndMeasuresSyncToCommand) {
 }
 
 // Lockstep measures nothing on the clock for its steps.
-TEST(RunnerLoss, LockstepMeasuresNoLatency) {
-  hal::ManualClock clock;
-  ScriptedBus bus(clock);
+TEST_F(RunnerLoss, LockstepMeasuresNoLatency) {
   queue_syncs(bus, 3);
-  joint::Joint<D> j;
-  ASSERT_TRUE(j.init(config()).ok());
-  app::JointPort<D> port(j, bus, nullptr);
-  port.start();
   app::SyncRunner<D> runner(port, clock, app::SyncRunnerConfig{});
   EXPECT_EQ(runner.run(app::RunControl{}), app::RunEnd::kSyncLost);
   EXPECT_EQ(runner.sync_to_command().samples(), 0u);
@@ -208,15 +193,9 @@ TEST(RunnerLoss, LockstepMeasuresNoLatency) {
 
 // A node that was itself stalled past the timeout (here: in each of its sends) takes the
 // SYNCs that came meanwhile before it judges the SYNC lost (answering the newest of them).
-TEST(RunnerLoss, AStalledNodeTakesTheQueuedSyncsFirst) {
-  hal::ManualClock clock;
-  ScriptedBus bus(clock);
+TEST_F(RunnerLoss, AStalledNodeTakesTheQueuedSyncsFirst) {
   bus.per_frame_ns = 0;
   queue_syncs(bus, 5);
-  joint::Joint<D> j;
-  ASSERT_TRUE(j.init(config()).ok());
-  app::JointPort<D> port(j, bus, nullptr);
-  port.start();
   const uint64_t sent_at_start = bus.sent;
   bus.stall_on_send_ns = 60'000'000;  // > the 50 ms SYNC timeout
   app::SyncRunner<D> runner(port, clock, app::SyncRunnerConfig{});

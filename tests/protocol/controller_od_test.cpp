@@ -71,7 +71,7 @@ TEST(ControllerOd, WritesThatWouldChangeAMovingJointAreRefusedByState) {
       {0x60C2, 1, 1, 2}, {0x1017, 0, 2, 50}, {0x1016, 1, 4, 0x007F0064}, {0x2104, 0, 4, 1000},
       {0x6065, 0, 4, 5000}, {0x6066, 0, 2, 20}, {0x2103, 0, 1, 5}, {0x605A, 0, 2, 2},
       {0x605E, 0, 2, 1}, {0x607D, 2, 4, 30000000}, {0x6085, 0, 4, 10000}, {0x1800, 2, 1, 3},
-      {0x210A, 0, 4, 100000}, {0x1029, 1, 1, 0}};
+      {0x210A, 0, 4, 100000}, {0x1029, 1, 1, 1}};
   s.state = od::DeviceState::kMotion;
   for (const W& w : standstill_only) {
     const int64_t before = cod::value_or(s.store, w.index, w.sub, -99);

@@ -32,4 +32,5 @@ dservo_add_test(dservo_sim_cli_test unit
   LIBS dservo_sim dservo_sim_test_support)
 target_compile_definitions(dservo_sim_cli_test PRIVATE
   DSERVO_SIM_CLI="$<TARGET_FILE:dservo-sim>")
+target_include_directories(dservo_sim_cli_test PRIVATE ${CMAKE_SOURCE_DIR}/tests/support)
 add_dependencies(dservo_sim_cli_test dservo-sim)

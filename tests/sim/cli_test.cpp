@@ -2,34 +2,20 @@
 // input (exit status 2, message naming the flag or the file and the allowed range).
 #include <gtest/gtest.h>
 
-#include <array>
-#include <cstdio>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "dservo/sim/model.hpp"
 #include "kdl_reference.hpp"
+#include "run_command.hpp"
 
 namespace dservo::sim {
 namespace {
 
-struct Result {
-  int status = -1;
-  std::string out;
-};
+using Result = dservo::test::CommandResult;
 
-Result run(const std::string& args) {
-  const std::string cmd = std::string(DSERVO_SIM_CLI) + " " + args + " 2>&1";
-  Result r;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (p == nullptr) return r;
-  std::array<char, 4096> buf{};
-  std::size_t got = 0;
-  while ((got = std::fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), got);
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
+// `dservo-sim ARGS`: its stdout and stderr together, with its exit status.
+Result run(const std::string& args) { return dservo::test::run_command(std::string(DSERVO_SIM_CLI) + " " + args); }
 
 TEST(Cli, DynamicsJsonMatchesKdlOnPuma560) {
   const std::string model = test::model_path("puma560.yaml");

@@ -1,7 +1,9 @@
 // Test support: the child processes of a process test (a bus broker, the programs under test):
-// start one with its stdout and stderr in a file, wait for its exit status, read a file whole.
+// start one with its stdout and stderr in a file, wait for its exit status, read a file whole,
+// find the running dservo processes of a test by their command lines.
 #pragma once
 
+#include <dirent.h>
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <spawn.h>
@@ -51,6 +53,24 @@ inline std::string slurp(const std::string& path) {
   std::stringstream ss;
   ss << in.rdbuf();
   return ss.str();
+}
+
+// The running dservo processes whose command line mentions `needle` (e.g. a test's bus name):
+// their pids, from /proc.
+inline std::vector<std::string> pids_mentioning(const std::string& needle) {
+  std::vector<std::string> out;
+  DIR* d = opendir("/proc");
+  if (!d) return out;
+  while (dirent* e = readdir(d)) {
+    const std::string pid = e->d_name;
+    if (pid.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::string cmd = slurp("/proc/" + pid + "/cmdline");
+    for (char& c : cmd)
+      if (c == '\0') c = ' ';
+    if (cmd.find(needle) != std::string::npos && cmd.find("dservo") != std::string::npos) out.push_back(pid);
+  }
+  closedir(d);
+  return out;
 }
 
 }  // namespace dservo::test

@@ -8,29 +8,24 @@
 
 namespace {
 
-using dservo::test::CommandResult;
+using dservo::test::SplitCommandResult;
 
-// stdout only / stderr only of `dservo-fw ARGS`, with its exit status.
-CommandResult out_of(const std::string& args) {
-  return dservo::test::run_command("(" + std::string(DSERVO_FW_EXE) + " " + args + " 2>/dev/null)");
-}
-CommandResult err_of(const std::string& args) {
-  return dservo::test::run_command("(" + std::string(DSERVO_FW_EXE) + " " + args + " >/dev/null)");
+// `dservo-fw ARGS`: its stdout and its stderr apart, with its exit status.
+SplitCommandResult fw(const std::string& args) {
+  return dservo::test::run_command_split(std::string(DSERVO_FW_EXE) + " " + args);
 }
 
 TEST(FirmwareCli, HelpPrintsTheUsageOnStdoutAndExitsZero) {
   for (const char* flag : {"--help", "-h"}) {
     SCOPED_TRACE(flag);
-    const CommandResult out = out_of(flag);
-    EXPECT_EQ(out.status, 0);
-    EXPECT_EQ(out.out.rfind("usage: dservo-fw --config JOINT.yaml --bus SPEC", 0), 0u) << out.out;
-    EXPECT_NE(out.out.find("--mode realtime|lockstep"), std::string::npos);
-    const CommandResult err = err_of(flag);
-    EXPECT_EQ(err.status, 0);
-    EXPECT_EQ(err.out, "") << "nothing on stderr";
+    const SplitCommandResult r = fw(flag);
+    EXPECT_EQ(r.status, 0);
+    EXPECT_EQ(r.out.rfind("usage: dservo-fw --config JOINT.yaml --bus SPEC", 0), 0u) << r.out;
+    EXPECT_NE(r.out.find("--mode realtime|lockstep"), std::string::npos);
+    EXPECT_EQ(r.err, "") << "nothing on stderr";
   }
   // Before anything else is checked: no --config or --bus needed, none read.
-  EXPECT_EQ(out_of("--config /nonexistent.yaml --help").status, 0);
+  EXPECT_EQ(fw("--config /nonexistent.yaml --help").status, 0);
 }
 
 TEST(FirmwareCli, ABadCommandLineSaysWhatIsWrongOnStderrAndExitsTwo) {
@@ -42,13 +37,15 @@ TEST(FirmwareCli, ABadCommandLineSaysWhatIsWrongOnStderrAndExitsTwo) {
                         Case{"--bus loopback:x", "dservo-fw: --config is required"},
                         Case{"--config a.yaml", "dservo-fw: --bus is required"},
                         Case{"--config a.yaml --bus x --mode fast", "--mode: realtime or lockstep"},
-                        Case{"--config a.yaml --bus x --rt-priority 100", "allowed range 1..99"}}) {
+                        Case{"--config a.yaml --bus x --rt-priority 100", "allowed range 1..99"},
+                        Case{"--config " DSERVO_FW_EXAMPLES "/joint1.yaml --bus loopback:x --system-bus loopback:y",
+                             "--system-bus: " DSERVO_FW_EXAMPLES "/joint1.yaml has no `command` section"}}) {
     SCOPED_TRACE(c.args);
-    const CommandResult err = err_of(c.args);
-    EXPECT_EQ(err.status, 2);
-    EXPECT_NE(err.out.find(c.says), std::string::npos) << err.out;
-    EXPECT_NE(err.out.find("usage: dservo-fw"), std::string::npos) << err.out;
-    EXPECT_EQ(out_of(c.args).out, "") << "nothing on stdout";
+    const SplitCommandResult r = fw(c.args);
+    EXPECT_EQ(r.status, 2);
+    EXPECT_NE(r.err.find(c.says), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("usage: dservo-fw"), std::string::npos) << r.err;
+    EXPECT_EQ(r.out, "") << "nothing on stdout";
   }
 }
 

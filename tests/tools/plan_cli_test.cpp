@@ -16,6 +16,7 @@
 #include "dservo/sim/dynamics.hpp"
 #include "dservo/sim/model.hpp"
 #include "dservo/trajectory/trajectory.hpp"
+#include "run_command.hpp"
 
 namespace {
 
@@ -92,14 +93,9 @@ TEST(PlanTool, BadScenarioNamesFileLineAndField) {
   std::ofstream(f) << "name: bad\nmodel: " << DSERVO_SOURCE_DIR << "/host_sim/models/puma560.yaml\n"
                    << "duration_s: 1.0\njoints:\n  - joint: 1\n    trajectory: {q0_rad: 0, q1_rad: 1, duration_s: -2}\n"
                    << "controller: {scheme: 2, omega_n_rad_s: 10, zeta: 0.7}\n";
-  const std::string cmd = std::string(DSERVO_TOOL) + " plan " + f + " --out " + dir + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  ASSERT_NE(p, nullptr);
-  char buf[2048] = {};
-  const size_t n = fread(buf, 1, sizeof buf - 1, p);
-  const int st = pclose(p);
-  const std::string msg(buf, n);
-  EXPECT_EQ(WEXITSTATUS(st), 2);
+  const dservo::test::CommandResult r = dservo::test::run_command(std::string(DSERVO_TOOL) + " plan " + f + " --out " + dir);
+  const std::string& msg = r.out;
+  EXPECT_EQ(r.status, 2);
   EXPECT_NE(msg.find("bad.yaml:6"), std::string::npos) << msg;
   EXPECT_NE(msg.find("joints[0].trajectory.duration_s"), std::string::npos) << msg;
   EXPECT_NE(msg.find("allowed [0.001, 3600] (the firmware configuration's range)"), std::string::npos) << msg;

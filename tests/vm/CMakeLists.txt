@@ -31,11 +31,15 @@ if(DSERVO_VM_TESTS)
   # with the DBC on the host (joint_fw_vm_test.sh, joint_fw_vm.sh, joint_fw_vm_check.py). The realtime one runs alone: its 1 kHz
   # loops share one emulated CPU, and a loaded host would only make its watchdog margins thin.
   if(TARGET dservo-fw AND TARGET standin_drive)
-    foreach(scenario track nmt)
+    # command: a commanded dservo-fw moved by tests/vm/supervisor_client.py, a python-can client
+    # written from firmware/protocol/README.md alone (an independent client of the protocol).
+    foreach(scenario track nmt command)
       if(scenario STREQUAL track)
         set(name VcanVmJointFwLockstepTracksAndItsBusLogDecodesWithTheDbc)
-      else()
+      elseif(scenario STREQUAL nmt)
         set(name VcanVmJointFwObeysNmtStopAndStartOnVcan)
+      else()
+        set(name VcanVmPythonCanClientMovesACommandedJoint)
       endif()
       add_test(NAME ${name}
                COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/joint_fw_vm_test.sh ${scenario}
@@ -43,7 +47,8 @@ if(DSERVO_VM_TESTS)
                        $<TARGET_FILE:dservo-fw> $<TARGET_FILE:standin_drive> ${PROJECT_SOURCE_DIR})
       set_tests_properties(${name} PROPERTIES LABELS vm TIMEOUT 180 RESOURCE_LOCK vcan_vm)
     endforeach()
-    set_tests_properties(VcanVmJointFwObeysNmtStopAndStartOnVcan PROPERTIES RUN_SERIAL TRUE)
+    set_tests_properties(VcanVmJointFwObeysNmtStopAndStartOnVcan VcanVmPythonCanClientMovesACommandedJoint
+                         PROPERTIES RUN_SERIAL TRUE)
   endif()
 endif()
 

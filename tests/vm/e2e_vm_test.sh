@@ -26,7 +26,7 @@ echo "== guest: socketcan:vcan0"
 rc=$(cat "$work/vcan.rc" 2>/dev/null || echo missing)
 if [[ $rc != 0 ]]; then
   echo "FAIL: dservo run in the guest exited with $rc"
-  cat "$work/vcan.err" 2>/dev/null || true
+  if [[ -f $work/vcan.err ]]; then cat "$work/vcan.err"; fi
   exit 1
 fi
 

@@ -13,9 +13,9 @@ add_library(dservo_sweep STATIC sweep.cpp)
 target_include_directories(dservo_sweep PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dservo_sweep PUBLIC dservo_scenario yaml-cpp PRIVATE fmt::fmt dservo_warnings)
 add_executable(dservo main.cpp design_cmd.cpp plan_cmd.cpp run_cmd.cpp run_results.cpp run_outcome.cpp run_format.cpp
-                      plot_cmd.cpp sweep_cmd.cpp fwconfig.cpp process.cpp engine_inproc.cpp)
-target_link_libraries(dservo PRIVATE dservo_scenario dservo_sweep dservo_fw_config dservo_control dservo_trajectory dservo_sim
-                                     dservo_hal dservo_protocol dservo_sim_bus dservo_sim_core dservo_fw_runtime CLI11::CLI11
+                      plot_cmd.cpp sweep_cmd.cpp fwconfig.cpp process.cpp engine_inproc.cpp supervise_cmd.cpp)
+target_link_libraries(dservo PRIVATE dservo_supervisor_model dservo_scenario dservo_sweep dservo_fw_config dservo_control dservo_trajectory dservo_sim
+                                     dservo_hal dservo_protocol dservo_supervisor dservo_buslink_hal dservo_sim_bus dservo_sim_core dservo_fw_runtime CLI11::CLI11
                                      nlohmann_json::nlohmann_json fmt::fmt yaml-cpp dservo_warnings)
 # The in-process engine records a run with the simulator's own Recorder (host_sim/drive/src).
 target_include_directories(dservo PRIVATE ${PROJECT_SOURCE_DIR}/host_sim/drive/src)

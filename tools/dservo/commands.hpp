@@ -15,5 +15,7 @@ Runner add_plan_command(CLI::App& app);
 Runner add_run_command(CLI::App& app);
 Runner add_plot_command(CLI::App& app);
 Runner add_sweep_command(CLI::App& app);
+// `dservo status`, `dservo move`, `dservo stop`: one runner for the three subcommands.
+Runner add_supervise_commands(CLI::App& app);
 
 }  // namespace dservo::tools

@@ -38,6 +38,7 @@
 #include "dservo/hal/clock.h"
 #include "dservo/hal/loopback.h"
 #include "dservo/hal/periodic_timer.h"
+#include "dservo/sim/injected_frame.hpp"
 #include "dservo/sim/run_outputs.hpp"
 #include "dservo/sim/sim_core.hpp"
 #include "process.hpp"
@@ -265,8 +266,16 @@ sim::SimCoreConfig core_config(const Scenario& s, const sim::ArmModel& model, co
   }
   c.hold_back = true;  // lockstep
   for (const SimFaultSpec& f : s.sim_faults) {
-    sim::SimFault sf;
     std::string why;
+    if (f.option == "--inject-frame") {  // a frame another node sends (the scenario reader checked it)
+      sim::InjectedFrame inj;
+      if (!sim::parse_injected_frame(f.value, inj, why)) {
+        throw ScenarioError(fmt::format("{}:{}: {}: {}", s.file, f.line, f.key, why));
+      }
+      c.injected_frames.push_back(inj);
+      continue;
+    }
+    sim::SimFault sf;
     if (!sim::parse_sim_fault(f.value, sf, why)) {
       throw ScenarioError(fmt::format("{}:{}: faults.{}: {}", s.file, f.line, f.key, why));
     }
@@ -306,9 +315,10 @@ class Simulator {
     send(frames, core_.cycle());
   }
   // One frame from the bus (SimPort::receive_one): recorded; acted on unless it is the
-  // simulator's own or `acting` is false (after the run).
+  // simulator's own (an identifier it sends, or a copy of a frame it put on the bus for another
+  // node: an injected frame) or `acting` is false (after the run).
   void receive(const Delivery& d, bool acting) {
-    const bool own = core_.router().is_own(d.h.id);
+    const bool own = d.own || core_.router().is_own(d.h.id);
     recorder_.received(d.h, own, core_.cycle());
     if (own || !acting) return;
     protocol::Frame f;
@@ -383,7 +393,7 @@ std::string inproc_refusal(const Scenario& s, const std::string& mode) {
                        s.file, s.bus_faults.front().line);
   }
   for (const SimFaultSpec& f : s.sim_faults) {
-    if (f.option != "--inject-fault") {
+    if (f.option != "--inject-fault" && f.option != "--inject-frame") {
       return fmt::format("{}:{}: faults.{}: {} is an option of dservo-sim, not an injection the in-process engine has", s.file,
                          f.line, f.key, f.option);
     }

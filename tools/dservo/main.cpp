@@ -11,13 +11,15 @@ int main(int argc, char** argv) {
   const auto add = [&](dservo::tools::Runner (*f)(CLI::App&)) {
     const std::size_t before = app.get_subcommands({}).size();
     dservo::tools::Runner r = f(app);
-    runners[app.get_subcommands({})[before]] = std::move(r);
+    const auto subs = app.get_subcommands({});
+    for (std::size_t i = before; i < subs.size(); ++i) runners[subs[i]] = r;  // one runner may own several
   };
   add(&dservo::tools::add_design_command);
   add(&dservo::tools::add_plan_command);
   add(&dservo::tools::add_run_command);
   add(&dservo::tools::add_plot_command);
   add(&dservo::tools::add_sweep_command);
+  add(&dservo::tools::add_supervise_commands);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

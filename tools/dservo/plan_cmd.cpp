@@ -109,17 +109,75 @@ std::vector<std::string> write_coupling_tables(const Scenario& s, const std::str
   return paths;
 }
 
+std::string write_stream_file(const Scenario& s, const std::string& path, int knot_period_ms, bool with_torque) {
+  const sim::ArmModel model = sim::load_model_file(s.model);
+  const sim::Dynamics dyn(model, sim::RotorTerms::kIncluded);
+  const sim::JointVector b_bar = sim::average_inertia_kg_m2(model);
+  const JointTrajectories traj(s, model.dof());
+  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+  if (!parent.empty()) std::filesystem::create_directories(parent);
+  std::ofstream f(path);
+  if (!f) throw ScenarioError("cannot write " + path);
+  f << "# the knots of " << s.file << " every " << knot_period_ms << " ms"
+    << (with_torque ? std::string(", with the torque offset k_r d of (7) planned from ") + s.model : std::string())
+    << "\n";
+  f << "t_s";
+  for (const JointSpec& j : s.joints) {
+    f << fmt::format(",q{0}_rad,qd{0}_rad_s,qdd{0}_rad_s2", j.joint);
+    if (with_torque) f << fmt::format(",tau{}_Nm", j.joint);
+  }
+  f << "\n";
+  sim::JointVector q, qd, qdd, d;
+  const double period = knot_period_ms * 1e-3;
+  const auto n = static_cast<long>(std::floor(s.duration_s / period + 1e-9));
+  for (long k = 0; k <= n; ++k) {
+    const double t = static_cast<double>(k) * period;
+    traj.at(t, q, qd, qdd);
+    if (k == 0 || k == n) {  // the stream begins and ends at rest: the trajectories' own ends
+      for (const JointSpec& j : s.joints) {
+        if (qd(j.joint - 1) != 0 || qdd(j.joint - 1) != 0) {
+          throw ScenarioError(fmt::format("{}: joint {} is moving at t = {} s: a stream begins and ends at rest "
+                                          "(its trajectory must lie within 0 .. duration_s)", s.file, j.joint, t));
+        }
+      }
+    }
+    if (with_torque) sim::coupling_torque_Nm(dyn, model, q, qd, qdd, b_bar, d);
+    f << fmt::format("{:.6f}", t);
+    for (const JointSpec& j : s.joints) {
+      const int i = j.joint - 1;
+      f << fmt::format(",{:.17g},{:.17g},{:.17g}", q(i), qd(i), qdd(i));
+      if (with_torque) f << fmt::format(",{:.17g}", model.joints[static_cast<std::size_t>(i)].drive.gear_ratio * d(i));
+    }
+    f << "\n";
+  }
+  return path;
+}
+
 Runner add_plan_command(CLI::App& app) {
   struct Args {
-    std::string scenario, out = "runs/plan";
+    std::string scenario, out = "runs/plan", stream;
+    int knot_period_ms = 4;
+    bool with_torque = false;
   };
   auto a = std::make_shared<Args>();
   CLI::App* c = app.add_subcommand("plan", "Plan the model-based feedforward: d of (7) along a scenario, one table per joint");
   c->add_option("scenario", a->scenario, "scenario file (host_sim/scenarios/*.yaml)")->required();
   c->add_option("--out", a->out, "folder for the tables (default runs/plan)");
+  c->add_option("--stream", a->stream, "write the scenario's trajectories as a stream file for `dservo stream` instead");
+  c->add_option("--knot-period-ms", a->knot_period_ms, "with --stream: ms between knots (a divisor of 240)")
+      ->check(CLI::Range(1, 240));
+  c->add_flag("--with-torque", a->with_torque, "with --stream: add the planned torque offsets k_r d (tau{j}_Nm)");
   return [a] {
     try {
       const Scenario s = load_scenario(a->scenario);
+      if (!a->stream.empty()) {
+        if (240 % a->knot_period_ms != 0) {
+          std::fprintf(stderr, "dservo plan: --knot-period-ms: %d must divide 240\n", a->knot_period_ms);
+          return 2;
+        }
+        std::printf("%s\n", write_stream_file(s, a->stream, a->knot_period_ms, a->with_torque).c_str());
+        return 0;
+      }
       for (const std::string& p : write_coupling_tables(s, a->out)) std::printf("%s\n", p.c_str());
       return 0;
     } catch (const ScenarioError& e) {

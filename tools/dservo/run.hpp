@@ -22,6 +22,9 @@ struct RunOptions {
   std::string scenario, bus, mode, out_dir;
   std::string engine = "processes";  // or "inproc" (engine_inproc.hpp)
   bool quiet = false;
+  // 1..99: dservo run takes SCHED_FIFO at this priority before it starts the processes, which
+  // inherit it (the bus, the simulator, every dservo-fw); 0: the scheduler is left alone.
+  int rt_priority = 0;
 };
 
 // One fault of a joint, as its firmware's summary (source "joint") or the simulator's drive
@@ -95,6 +98,7 @@ struct RunResult {
   long cycles = 0, planned_cycles = 0;
   bool sim_summary = false, interrupted = false;
   std::string mode, bus, out_dir;
+  int rt_priority = 0;  // SCHED_FIFO priority every process ran at (0: the default scheduler)
   ProcessFailure failure;
   std::vector<std::string> notes;  // firmware that exited by itself as the run ended
   Outcome outcome;

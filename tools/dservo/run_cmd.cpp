@@ -26,6 +26,7 @@
 #include "process.hpp"
 #include "run.hpp"
 #include "dservo/hal/bus_factory.h"
+#include "dservo/hal/realtime.h"
 #include "dservo/sim/design.hpp"
 #include "dservo/sim/model.hpp"
 
@@ -214,6 +215,13 @@ RunResult run_scenario(const RunOptions& o) {
   result.out_dir = out.string();
   result.bus = bus.spec;
   result.mode = mode;
+  if (o.rt_priority > 0) {
+    hal::RtConfig rc;
+    rc.fifo_priority = o.rt_priority;
+    const hal::RtReport rr = hal::setup_realtime(rc);
+    if (!rr.fifo.ok) throw ScenarioError("--rt-priority: " + rr.fifo.message);
+    result.rt_priority = o.rt_priority;
+  }
   if (inproc) {
     std::vector<double> q0;
     for (int i = 0; i < model.dof(); ++i) q0.push_back(traj.joint(i, 0.0).q);
@@ -394,6 +402,9 @@ Runner add_run_command(CLI::App& app) {
   c->add_flag("--json", *json, "print the results as one JSON object");
   c->add_flag("--no-plot", *no_plot, "do not draw the plot");
   c->add_flag("--quiet", o->quiet, "no progress lines");
+  c->add_option("--rt-priority", o->rt_priority,
+                "SCHED_FIFO priority 1..99 for the run and every process it starts (root or CAP_SYS_NICE; realtime mode on a shared machine)")
+      ->check(CLI::Range(1, 99));
   c->footer("Exit status: 0 the run went as it should (every joint clean, or as the scenario's expect: says), 1 a process\n"
             "failed (died, killed, could not start; Ctrl-C), 2 bad input, 3 a joint faulted, lagged or ended disabled\n"
             "where the scenario does not expect it, or an expected fault did not come in its window.");

@@ -50,6 +50,7 @@ std::string format_table(const RunResult& r) {
   t += fmt::format("bus {} ({}): {} frames per cycle, worst case {} bit times, {:.1f}% of the cycle at the configured bitrate\n",
                    r.bus, r.mode, r.frames_per_cycle, r.bus_bits_per_cycle, r.bus_load_percent);
   if (r.real_time_factor > 0) t += fmt::format("{} cycles, real-time factor {:.2f}\n", r.cycles, r.real_time_factor);
+  if (r.rt_priority > 0) t += fmt::format("every process at SCHED_FIFO priority {}\n", r.rt_priority);
   return t;
 }
 
@@ -120,6 +121,7 @@ nlohmann::json to_json(const RunResult& r) {
   }
   j["bus_load_percent"] = r.bus_load_percent;
   j["mode"] = r.mode;
+  j["rt_priority"] = r.rt_priority;
   j["bus"] = r.bus;
   j["frames_per_cycle"] = r.frames_per_cycle;
   j["cycles"] = r.cycles;

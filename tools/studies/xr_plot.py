@@ -15,6 +15,10 @@ import csv
 import os
 import sys
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import figure_output  # noqa: E402 (tools/figure_output.py, found through the line above)
+
+NAME = "xr_plot"
 SCHEMES = (1, 2, 3)
 FF = (("noff", "no feedforward"), ("lff", "linear feedforward (27)-(29) only (d left to the loop)"),
       ("ff", "feedforward (27)-(29) and planned model feedforward (7)"))
@@ -24,8 +28,7 @@ PAYLOAD_KEY = "payload_change.mass_kg"
 
 
 def fail(code, msg):
-    sys.stderr.write(f"xr_plot: {msg}\n")
-    sys.exit(code)
+    figure_output.fail(NAME, code, msg)
 
 
 def read(path):
@@ -52,14 +55,8 @@ def main(study, png):
     payloads = sorted({float(r[PAYLOAD_KEY]) for rows in data.values() for r in rows})
     v_top = {j: max(float(r[f"J{j}_peak_voltage_V"]) for rows in data.values() for r in rows if r[f"J{j}_peak_voltage_V"] != "")
              for j in joints}
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        from matplotlib.lines import Line2D
-    except ImportError:
-        fail(3, "matplotlib is missing for this python3: apt-get install python3-matplotlib")
+    plt = figure_output.pyplot(NAME)
+    from matplotlib.lines import Line2D
     fig, axes = plt.subplots(len(FF), len(joints), figsize=(4.2 * len(joints), 3.8 * len(FF)), squeeze=False)
     for r, (ff, ff_label) in enumerate(FF):
         for c, j in enumerate(joints):
@@ -110,10 +107,7 @@ def main(study, png):
                 Line2D([], [], color="k", marker="x", ls="none", label="peak |v_c| at the limit")]
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0.05, 1, 1))
-    try:
-        fig.savefig(png, dpi=100)
-    except OSError as e:
-        fail(1, f"{png}: cannot write: {e.strerror}")
+    figure_output.save(NAME, fig, png, dpi=100)
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@
 namespace dservo::app {
 
 const char* usage_text() {
-  return "usage: dservo-fw --config JOINT.yaml --bus SPEC "
+  return "usage: dservo-fw --config JOINT.yaml --bus SPEC [--system-bus SPEC] "
          "[--mode realtime|lockstep] [--telemetry FILE.csv] [--summary FILE.json]\n"
          "                 [--rt-priority N] [--cpu LIST] [--lock-memory] [--require-rt] "
          "[--cycles N]\n  SPEC: socketcan:vcan0 | loopback:NAME | inproc:NAME\n";
@@ -29,6 +29,8 @@ ParseResult parse_args(int argc, char** argv, Options& o) {
       if (!val(o.config)) return error("--config needs a file");
     } else if (a == "--bus") {
       if (!val(o.bus)) return error("--bus needs a spec");
+    } else if (a == "--system-bus") {
+      if (!val(o.system_bus)) return error("--system-bus needs a spec");
     } else if (a == "--telemetry") {
       if (!val(o.telemetry)) return error("--telemetry needs a file");
     } else if (a == "--summary") {

@@ -7,6 +7,7 @@ namespace dservo::app {
 
 struct Options {
   std::string config, bus, telemetry, summary;
+  std::string system_bus;  // a second bus for a commanded joint's supervisor ("": the drive bus)
   bool lockstep = false;
   int rt_priority = 0;
   std::string cpus;

@@ -247,6 +247,58 @@ void read_supervision(Reader& r, const YAML::Node& root, joint::JointConfig& c) 
   }
 }
 
+// The `command` section: present = the joint is commanded by a supervisor on the system bus
+// (firmware/protocol README, "The commandable joint"); each key is an object of the
+// controller's dictionary, in SI units at the joint.
+void read_command(Reader& r, const YAML::Node& root, joint::JointConfig& c) {
+  if (!root["command"]) return;
+  const YAML::Node n = root["command"];
+  if (n.IsNull()) {
+    c.commanded = true;
+    return;
+  }
+  r.keys(n, "command",
+         {"knot_period_ms", "gap_limit_knots", "supervisor_heartbeat_ms", "slot_period", "torque_lsb_uNm",
+          "profile", "profile_velocity_rad_s", "profile_acceleration_rad_s2", "profile_deceleration_rad_s2",
+          "quick_stop_deceleration_rad_s2", "stop_jerk_rad_s3", "following_error_window_rad",
+          "position_window_rad"});
+  joint::CommandPortConfig& p = c.command;
+  c.commanded = true;
+  // 0x60C2.1 and 0x1800.2 divide the SYNC counter's overflow (240): a knot or a slot falls on
+  // the same counters every period of the counter.
+  auto divisor_of_240 = [&](const char* key, long def) {
+    const long v = r.integer(n, "command", key, 1, 240, def);
+    if (240 % v != 0) {
+      r.fail(n[key], std::string("command.") + key,
+             std::to_string(v) + " does not divide the SYNC counter overflow 240 (allowed: 1, 2, 3, 4, 5, 6, 8, 10, 12, 15, 16, 20, 24, 30, 40, 48, 60, 80, 120, 240)");
+    }
+    return static_cast<uint8_t>(v);
+  };
+  p.knot_period = divisor_of_240("knot_period_ms", p.knot_period);
+  p.slot_period = divisor_of_240("slot_period", p.slot_period);
+  p.gap_limit = static_cast<uint8_t>(r.integer(n, "command", "gap_limit_knots", 1, 12, p.gap_limit));
+  const long hb_ms = r.integer(n, "command", "supervisor_heartbeat_ms", 0, 65535, 250);
+  p.supervisor_heartbeat =
+      protocol::nmt::consumer_entry(protocol::system::kSupervisorNodeId, static_cast<uint16_t>(hb_ms));
+  p.torque_lsb_uNm = static_cast<uint32_t>(r.integer(n, "command", "torque_lsb_uNm", 1, 1000000, static_cast<long>(p.torque_lsb_uNm)));
+  p.profile_type = r.choice(n, "command", "profile", {"quintic", "trapezoid"}, "quintic") == "quintic" ? -1 : 0;
+  p.profile_velocity_rad_s =
+      r.number(n, "command", "profile_velocity_rad_s", range::kProfileRate, "rad/s", p.profile_velocity_rad_s);
+  p.profile_acceleration_rad_s2 = r.number(n, "command", "profile_acceleration_rad_s2", range::kProfileRate,
+                                           "rad/s^2", p.profile_acceleration_rad_s2);
+  p.profile_deceleration_rad_s2 = r.number(n, "command", "profile_deceleration_rad_s2", range::kProfileRate,
+                                           "rad/s^2", p.profile_deceleration_rad_s2);
+  p.quick_stop_deceleration_rad_s2 =
+      r.number(n, "command", "quick_stop_deceleration_rad_s2", range::kStopDeceleration_rad_s2, "rad/s^2",
+               p.quick_stop_deceleration_rad_s2);
+  p.stop_jerk_rad_s3 =
+      r.number(n, "command", "stop_jerk_rad_s3", range::kStopJerk_rad_s3, "rad/s^3", p.stop_jerk_rad_s3);
+  p.following_error_window_rad = r.number(n, "command", "following_error_window_rad",
+                                          range::kFollowingErrorWindow_rad, "rad", p.following_error_window_rad);
+  p.position_window_rad =
+      r.number(n, "command", "position_window_rad", range::kFollowingErrorWindow_rad, "rad", p.position_window_rad);
+}
+
 std::string dir_of(const std::string& path) {
   const auto p = path.find_last_of('/');
   return p == std::string::npos ? std::string() : path.substr(0, p + 1);
@@ -294,7 +346,8 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
             "scalar",
             "supervision",
             "fault_reactions",
-            "stop"});
+            "stop",
+            "command"});
     a.scalar = r.choice(root, "", "scalar", {"double", "float", "fixed"}, "double");
     c.joint = static_cast<uint8_t>(r.integer(root, "", "joint", 1, 6, 1, true));
     c.controller_node_id = protocol::controller_node_id(c.joint);
@@ -431,6 +484,12 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
       const YAML::Node d = root["disturbance_feedforward"];
       r.keys(d, "disturbance_feedforward", {"table", "V_per_Nm"});
       if (!d["table"]) r.fail(d, "disturbance_feedforward.table", "missing (a CSV file)");
+      if (root["command"]) {
+        // A planned table is indexed by the configured trajectory's time; a commanded joint
+        // follows its supervisor instead, and takes the model torque as the stream's offset.
+        r.fail(d["table"], "disturbance_feedforward.table",
+               "a commanded joint (command) takes its torque feedforward from its supervisor's stream (0x60B2), not from a planned table: remove one of the two");
+      }
       std::string path = r.text(d["table"], "disturbance_feedforward.table");
       if (!path.empty() && path[0] != '/') path = dir_of(file) + path;
       const input::TextFile tf = input::read_text_file(path, "feedforward table");
@@ -513,16 +572,19 @@ ConfigResult parse_config(const std::string& text, const std::string& file, AppC
     }
     // Realtime: the drive's TPDO1 follows the SYNC within a few frame times, and the answer
     // must reach the drive before its next SYNC: the wait is bounded by part of the period.
+    // Without realtime.feedback_wait_us, or without a realtime block at all: half the period.
     const double period_us = c.servo.period_s * 1e6;
-    a.realtime_feedback_wait_us = 0.5 * period_us;
+    const double default_feedback_wait_us = 0.5 * period_us;
+    a.realtime_feedback_wait_us = default_feedback_wait_us;
     if (root["realtime"]) {
       const YAML::Node rt = root["realtime"];
       r.keys(rt, "realtime", {"feedback_wait_us"});
       a.realtime_feedback_wait_us =
           r.number(rt, "realtime", "feedback_wait_us", 1, 0.9 * period_us,
-                   "us (at most 90 % of period_s)", 0.5 * period_us);
+                   "us (at most 90 % of period_s)", default_feedback_wait_us);
     }
     read_supervision(r, root, c);
+    read_command(r, root, c);
     c.disturbance_Nm = a.disturbance_Nm.empty() ? nullptr : a.disturbance_Nm.data();
     c.disturbance_count = a.disturbance_Nm.size();
     // The library's own check (and the control core's): the last word on consistency, with

@@ -57,6 +57,8 @@ inline constexpr Range kStopDeceleration_rad_s2{1e-3, 1e5};
 inline constexpr Range kStopJerk_rad_s3{1e-3, 1e7};
 inline constexpr Range kStopTimeout_s{1e-3, 600};
 inline constexpr Range kRestVelocity_rad_s{0, 1e3};
+// Commanded motion: the profile's velocity, acceleration and deceleration (0x6081/83/84).
+inline constexpr Range kProfileRate{1e-3, 1e5};
 // The default following-error window: a loop with the feedforward tracks within a small
 // fraction of it; one without lags by design (the shipped scenarios without feedforward lag by
 // up to 0.60 rad: textbook-tra4-a-noff), so its default is wider.

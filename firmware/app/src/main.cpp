@@ -43,8 +43,10 @@ int usage(const std::string& why) {
 template <class S>
 class FwRun {
  public:
-  FwRun(const app::Options& o, const app::AppConfig& c, hal::CanBus& bus)
-      : opt_(o), cfg_(c), port_(joint_, bus, &telemetry_) {}
+  FwRun(const app::Options& o, const app::AppConfig& c, hal::CanBus& bus, hal::CanBus* system_bus)
+      : opt_(o), cfg_(c), port_(joint_, bus, &telemetry_) {
+    port_.set_system_bus(system_bus);
+  }
 
   int run() {
     if (!joint_.init(cfg_.joint).ok()) return 2;
@@ -65,6 +67,7 @@ class FwRun {
     app::SyncRunner<S> loop(port_, clock_, lc);
     end_ = loop.run(ctl);
     latency_ = loop.sync_to_command();
+    sync_cycles_ = loop.sync_cycles();
     // Orderly stop: disable the drive (controlword 0, zero command), then report.
     final_reaction_ = joint_.reaction();
     port_.shut_down();
@@ -83,6 +86,8 @@ class FwRun {
     end.peaks = j.supervision_peaks();
     end.peaks.feedback_window_bad = j.feedback_window_peak();
     end.run_end = app::to_string(end_);
+    if (cfg_.joint.commanded) end.command = &j.command_port();
+    end.sync_cycles = sync_cycles_;
     app::write_summary(app::make_summary(cfg_.joint, opt_.lockstep, j.counters(), end,
                                          port_.stats(), latency_, allocations_.count()),
                        path);
@@ -119,14 +124,15 @@ class FwRun {
   app::TelemetryWriter telemetry_;
   app::JointPort<S> port_;
   hal::LatencyStats latency_{};  // realtime: SYNC to command (sync_runner.hpp)
+  uint64_t sync_cycles_ = 0;     // SYNC periods the loop saw (SyncRunner::sync_cycles)
   alloc_count::Window allocations_;
   app::RunEnd end_ = app::RunEnd::kStopped;
   joint::ReactionState final_reaction_ = joint::ReactionState::kNone;
 };
 
 template <class S>
-int run_joint(const app::Options& o, const app::AppConfig& cfg, hal::CanBus& bus) {
-  static FwRun<S> run(o, cfg, bus);  // static: its buffers are not on the stack
+int run_joint(const app::Options& o, const app::AppConfig& cfg, hal::CanBus& bus, hal::CanBus* system_bus) {
+  static FwRun<S> run(o, cfg, bus, system_bus);  // static: its buffers are not on the stack
   const int rc = run.run();
   if (rc != 0) return rc;
   run.write_summary(o.summary);
@@ -169,14 +175,33 @@ int main(int argc, char** argv) {
     }
   }
 
+  // A second bus for the supervisor: only for a commanded joint.
+  if (!o.system_bus.empty() && !cfg.joint.commanded) {
+    return usage("--system-bus: " + o.config + " has no `command` section (only a commanded joint has a supervisor)");
+  }
   hal::OpenResult bus = hal::open_bus(o.bus);
   if (!bus) {
     std::fprintf(stderr, "dservo-fw: %s\n", bus.error.c_str());
     return 4;
   }
-  // Only this joint's frames (buslink::controller_listens_to).
+  hal::OpenResult system_bus;
+  if (!o.system_bus.empty()) {
+    system_bus = hal::open_bus(o.system_bus);
+    if (!system_bus) {
+      std::fprintf(stderr, "dservo-fw: --system-bus: %s\n", system_bus.error.c_str());
+      return 4;
+    }
+    hal::CanFilterTable sf;
+    buslink::filter_table(buslink::system_bus_controller_listens_to(cfg.joint.controller_node_id), sf);
+    system_bus.bus->set_filters(sf);
+  }
+  // Only this joint's frames (buslink::controller_listens_to), and on one bus its supervisor's.
   hal::CanFilterTable filters;
-  buslink::filter_table(buslink::controller_listens_to(cfg.joint.drive_node_id), filters);
+  buslink::filter_table(cfg.joint.commanded && o.system_bus.empty()
+                            ? buslink::commanded_controller_listens_to(cfg.joint.drive_node_id,
+                                                                       cfg.joint.controller_node_id)
+                            : buslink::controller_listens_to(cfg.joint.drive_node_id),
+                        filters);
   bus.bus->set_filters(filters);
 
   struct sigaction sa {};
@@ -187,7 +212,8 @@ int main(int argc, char** argv) {
   sa.sa_handler = on_usr1;
   sigaction(SIGUSR1, &sa, nullptr);
 
-  if (cfg.scalar == "fixed") return run_joint<control::FixedScalars>(o, cfg, *bus.bus);
-  if (cfg.scalar == "float") return run_joint<control::FloatScalars<float>>(o, cfg, *bus.bus);
-  return run_joint<control::FloatScalars<double>>(o, cfg, *bus.bus);
+  hal::CanBus* sb = system_bus.bus.get();
+  if (cfg.scalar == "fixed") return run_joint<control::FixedScalars>(o, cfg, *bus.bus, sb);
+  if (cfg.scalar == "float") return run_joint<control::FloatScalars<float>>(o, cfg, *bus.bus, sb);
+  return run_joint<control::FloatScalars<double>>(o, cfg, *bus.bus, sb);
 }

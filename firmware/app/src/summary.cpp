@@ -28,6 +28,7 @@ FwSummary make_summary(const joint::JointConfig& cfg, bool lockstep, const joint
   s.mode = lockstep ? "lockstep" : "realtime";
   s.cycles = stats.cycles;
   s.running_cycles = stats.running;
+  s.sync_cycles = end.sync_cycles;
   const auto& f = c.feedback;
   s.frames_rejected.total = c.frames_rejected;
   s.frames_rejected.wrong_crc = f.wrong_crc;
@@ -53,6 +54,19 @@ FwSummary make_summary(const joint::JointConfig& cfg, bool lockstep, const joint
   s.nmt_resets = c.nmt_resets;
   s.holds = c.holds;
   s.fault_resets = c.fault_resets;
+  s.commands_refused = c.commands_refused;
+  if (end.command != nullptr) {
+    static const char* const kStates[] = {"not_ready_to_switch_on", "switch_on_disabled", "ready_to_switch_on",
+                                          "switched_on",            "operation_enabled",  "quick_stop_active",
+                                          "fault_reaction_active",  "fault"};
+    s.commanded = true;
+    const auto st = static_cast<std::size_t>(end.command->state());
+    s.command_state = st < 8 ? kStates[st] : "?";
+    s.command_mode = end.command->mode();
+    s.command_statusword = end.command->statusword();
+    s.command = end.command->counters();
+    s.stream = end.command->stream_counters();
+  }
   if (end.stops != nullptr) {
     s.stops.assign(end.stops->log().begin(), end.stops->log().begin() + static_cast<std::ptrdiff_t>(end.stops->log_size()));
     s.stops_dropped = end.stops->dropped();
@@ -137,6 +151,7 @@ std::string summary_json(const FwSummary& s) {
   j["mode"] = s.mode;
   j["cycles"] = s.cycles;
   j["running_cycles"] = s.running_cycles;
+  j["sync_cycles"] = s.sync_cycles;
   j["frames_rejected"] = {{"total", r.total},
                           {"wrong_crc", r.wrong_crc},
                           {"wrong_length", r.wrong_length},
@@ -166,6 +181,33 @@ std::string summary_json(const FwSummary& s) {
   j["nmt_resets"] = s.nmt_resets;
   j["holds"] = s.holds;
   j["fault_resets"] = s.fault_resets;
+  if (s.commanded) {
+    const joint::CommandPortCounters& k = s.command;
+    j["command"] = {{"state", s.command_state},
+                    {"mode", s.command_mode},
+                    {"statusword", s.command_statusword},
+                    {"frames_rejected", k.frames_rejected},
+                    {"setpoints_accepted", k.setpoints_accepted},
+                    {"setpoints_refused", k.setpoints_refused},
+                    {"moves_started", k.moves_started},
+                    {"segments", k.segments},
+                    {"link_stops", k.link_stops},
+                    {"stream_gaps", k.stream_gaps},
+                    {"supervisor_timeouts", k.supervisor_timeouts},
+                    {"commands_refused", s.commands_refused},
+                    {"knots", s.stream.knots},
+                    {"knots_dropped",
+                     {{"incomplete", s.stream.incomplete},
+                      {"rejected_frames", s.stream.rejected_frames},
+                      {"late_or_early", s.stream.late_or_early},
+                      {"bad_tag", s.stream.bad_tag},
+                      {"duplicate", s.stream.duplicate},
+                      {"overflowed", s.stream.overflowed}}},
+                    {"sdo", {{"requests", k.sdo_requests},
+                             {"aborts", k.sdo_aborts},
+                             {"writes", k.sdo_writes},
+                             {"answers_replaced", k.sdo_answers_replaced}}}};
+  }
   j["stops"] = stops;
   j["stops_dropped"] = s.stops_dropped;
   j["commands_sent"] = s.commands_sent;

@@ -44,7 +44,7 @@ void DriveBringup::on_sdo_response(const proto::Frame& f, Phase phase) {
 }
 
 BringupStep DriveBringup::apply(Phase phase, uint32_t cycle, const BringupFeedback& fb,
-                                uint16_t& controlword) {
+                                 uint16_t& controlword, bool enable_allowed) {
   BringupStep s;
   s.phase = phase;
   const auto enter = [&](Phase p) {
@@ -89,7 +89,9 @@ BringupStep DriveBringup::apply(Phase phase, uint32_t cycle, const BringupFeedba
       }
       break;
     case Phase::kStartDrive:
-      if (fb.fresh) {
+      if (fb.fresh && !enable_allowed) {
+        phase_cycle_ = cycle;  // started, feedback flows: waiting to be enabled, no timeout
+      } else if (fb.fresh) {
         enter(Phase::kEnabling);
         s.event = BringupEvent::kFeedbackArrived;
         s.fault = fb.limits;

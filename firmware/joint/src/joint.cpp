@@ -26,6 +26,13 @@ ConfigCheck Joint<S>::init(const JointConfig& c) {
   stop_.configure(SafeStopConfig::from(c));
   stop_.clear_log();
   bringup_.configure(BringupConfig::from(c));
+  if (c.commanded) {
+    CommandPortConfig pc = c.command;
+    pc.node_id = c.controller_node_id;
+    pc.period_us = static_cast<uint32_t>(c.servo.period_s * 1e6 + 0.5);
+    port_.configure(pc);
+  }
+  commanded_stop_ = false;
   nmt_ = nmt::NodeMachine{};
   phase_ = Phase::kIdle;
   fault_ = FaultKind::kNone;
@@ -50,11 +57,9 @@ void Joint<S>::emit_emcy(StepOutputs& out, uint16_t code, FaultKind k, uint16_t 
   emcy::Emergency e;
   e.error_code = code;
   e.error_register = emcy::error_register_bits(code);
-  // Manufacturer field (project use, controller side): byte 3 = fault kind, 4..5 = detail
-  // (the drive's 0x603F error code, the refused SDO index, or the last E2E status).
-  e.manufacturer[0] = static_cast<uint8_t>(k);
-  e.manufacturer[1] = static_cast<uint8_t>(detail & 0xFFu);
-  e.manufacturer[2] = static_cast<uint8_t>(detail >> 8);
+  // Manufacturer field: the fault kind and its detail (the drive's 0x603F error code, the
+  // refused SDO index, or the last E2E status).
+  emcy::set_controller_fault(e, static_cast<uint8_t>(k), detail);
   Frame f;
   if (emcy::encode_emcy(cfg_.controller_node_id, e, f)) emit(out, f);
 }
@@ -195,6 +200,7 @@ void Joint<S>::quiesce_drive(StepOutputs& out) {
 template <class S>
 void Joint<S>::start(StepOutputs& out) {
   out.count = 0;
+  out.system_count = 0;
   if (!ok_) return;
   nmt::node_boot(nmt_);
   Frame f;
@@ -259,6 +265,7 @@ void Joint<S>::apply_nmt(nmt::Command c, StepOutputs& out, uint32_t cycle) {
   const bool entered_operational = nmt_.state == nmt::NodeState::kOperational &&
                                    (before != nmt::NodeState::kOperational || is_reset);
   if (entered_operational) {
+    if (cfg_.commanded) port_.restart();  // the system-bus PDO streams start afresh
     if (fault_ != FaultKind::kNone) {
       phase_ = Phase::kFault;  // a latched fault survives stop/start and reset communication
     } else {
@@ -278,6 +285,22 @@ void Joint<S>::handle_frame(const Frame& f, StepOutputs& out, uint32_t cycle) {
       handle_nmt(r.command, out, cycle);
     }
     return;
+  }
+  if (cfg_.commanded) {
+    namespace sys = proto::system;
+    const uint8_t n = cfg_.controller_node_id;
+    const uint32_t supervisor_hb = proto::cob_id(proto::FunctionCode::kHeartbeat, sys::kSupervisorNodeId);
+    if (f.id == sys::system_cob_id(sys::kCobCommand, n) || f.id == sys::system_cob_id(sys::kCobSetpoint, n) ||
+        f.id == sys::system_cob_id(sys::kCobKnotPosition, n) ||
+        f.id == sys::system_cob_id(sys::kCobKnotVelocity, n) || f.id == supervisor_hb) {
+      // PDOs only in Operational (CiA 301); the heartbeat in every state.
+      if (nmt::pdo_allowed(nmt_.state) || f.id == supervisor_hb) port_.receive(f);
+      return;
+    }
+    if (f.id == proto::cob_id(proto::FunctionCode::kSdoRx, n)) {  // the controller's SDO server
+      if (nmt::sdo_allowed(nmt_.state)) port_.receive_sdo(f, nmt_.state);
+      return;
+    }
   }
   if (f.id == proto::cob_id(proto::FunctionCode::kTpdo1, drive)) {
     // Before NMT Start a drive PDO is not expected: not ours to use.
@@ -337,22 +360,105 @@ void Joint<S>::ingest(const StepInputs& in, StepOutputs& out) {
   if (in.bus_lost) enter_fault(FaultKind::kBusLost, 0, out);
   // A fault reset clears a latched fault once the joint is torque off (not during its stop),
   // and starts up again holding where the joint is.
-  if (in.fault_reset && phase_ == Phase::kFault) {
-    fault_ = FaultKind::kNone;
-    counters_.fault_resets = sat_add(counters_.fault_resets, 1);
-    emit_emcy(out, emcy::code::kNoError, FaultKind::kNone, 0);  // CiA 301: error reset
-    if (nmt_pending_) {
-      apply_nmt(nmt_pending_command_, out, in.cycle);
-    } else if (nmt_.state == nmt::NodeState::kOperational) {
-      begin_startup(in.cycle, true);
-    } else {
-      phase_ = Phase::kIdle;
-    }
-  }
+  if (in.fault_reset && phase_ == Phase::kFault) reset_fault(in.cycle, out);
   if (in.shutdown && phase_ != Phase::kShutdown) {
     phase_ = Phase::kShutdown;
     cmd_.zero();
   }
+}
+
+template <class S>
+void Joint<S>::reset_fault(uint32_t cycle, StepOutputs& out) {
+  fault_ = FaultKind::kNone;
+  counters_.fault_resets = sat_add(counters_.fault_resets, 1);
+  emit_emcy(out, emcy::code::kNoError, FaultKind::kNone, 0);  // CiA 301: error reset
+  if (nmt_pending_) {
+    apply_nmt(nmt_pending_command_, out, cycle);
+  } else if (nmt_.state == nmt::NodeState::kOperational) {
+    begin_startup(cycle, true);
+  } else {
+    phase_ = Phase::kIdle;
+  }
+}
+
+// A commanded joint at its SYNC: what the supervisor's frames of the last window ask
+// (command_port.hpp), applied to the phases and the control step. The drive is enabled only
+// while the controller is in a power-stage state (sequence() holds the bring-up before
+// enabling otherwise); leaving it stops the joint (controlled, from the measured state) and
+// turns the torque off; coming back enables the drive again, holding where the joint is.
+template <class S>
+void Joint<S>::command(uint32_t cycle, StepOutputs& out) {
+  if (sync_counter_ == 0 || !nmt::pdo_allowed(nmt_.state)) return;
+  JointSituation js;
+  js.drive_ready = phase_ == Phase::kRunning;
+  js.fault = fault_ != FaultKind::kNone;
+  js.fault_active = js.fault && phase_ != Phase::kFault;
+  js.q_rad = supervisor_.valid() ? encoder_.joint_rad(supervisor_.feedback().position_counts) : 0.0;
+  js.q_d_rad = js.drive_ready ? static_cast<double>(control_.reference(cycle).q) : js.q_rad;
+  js.at_rest = !js.drive_ready || control_.source().at_rest(static_cast<R>(control_.time_s(cycle)));
+  js.internal_limit = cmd_.saturated;
+  js.error_code = js.fault ? emcy_code(fault_) : 0;
+  PortOutputs po;
+  const CommandIntent in = port_.at_sync(cycle, sync_counter_, js, po);
+  for (std::size_t i = 0; i < po.count && out.system_count < out.system_frames.size(); ++i) {
+    out.system_frames[out.system_count++] = po.frames[i];
+  }
+  if (po.emcy_supervisor_lost) emit_emcy(out, emcy::code::kHeartbeat, FaultKind::kNone, 0);
+  apply_intent(in, cycle, out);
+}
+
+template <class S>
+void Joint<S>::apply_intent(const CommandIntent& in, uint32_t cycle, StepOutputs& out) {
+  if (in.fault_reset && phase_ == Phase::kFault) reset_fault(cycle, out);
+  const bool power = port_.power_requested();
+  if (!power && phase_ == Phase::kRunning) {
+    // Disable operation, shutdown, disable voltage, a quick stop that ends disabled: stop
+    // with the loop closed, then brake and torque off.
+    commanded_stop_ = false;
+    if (!begin_ss1(FaultKind::kNone, 0)) torque_off_now(FaultKind::kNone, 0);
+    return;
+  }
+  if (power && phase_ == Phase::kStopping && !stop_.active() && fault_ == FaultKind::kNone &&
+      !nmt_pending_ && bringup_.drive_started()) {
+    phase_ = Phase::kEnabling;  // the drive is configured and started: enable it again
+    hold_on_enable_ = true;
+    bringup_.begin_enabling(cycle);
+    return;
+  }
+  if (phase_ != Phase::kRunning) {
+    // The port commands motion only in Operation enabled, which needs the loop closed: a
+    // command that finds it otherwise is counted, never silently lost.
+    if (in.move || in.segment || in.stop != StopReason::kNone) {
+      counters_.commands_refused = sat_add(counters_.commands_refused, 1);
+    }
+    return;
+  }
+  trajectory::Status st = trajectory::Status::kOk;
+  if (in.stop != StopReason::kNone) {
+    st = control_.begin_commanded_stop(cycle, {static_cast<R>(in.stop_deceleration_rad_s2),
+                                               static_cast<R>(in.stop_jerk_rad_s3)});
+    commanded_stop_ = st == trajectory::Status::kOk;
+  }
+  if (in.move) {
+    const CommandPortConfig& pc = port_.config();  // with the supervisor's SDO writes
+    const trajectory::ProfileLimits<R> lim{static_cast<R>(pc.profile_velocity_rad_s),
+                                           static_cast<R>(pc.profile_acceleration_rad_s2),
+                                           static_cast<R>(pc.profile_deceleration_rad_s2)};
+    const R q1 = static_cast<R>(in.target_rad);
+    const uint32_t from = cycle - in.move_late_cycles;  // the start SYNC's cycle
+    st = in.quintic ? control_.begin_move_quintic(from, q1, static_cast<R>(in.duration_s))
+                    : control_.begin_move_trapezoid(from, q1, lim);
+    commanded_stop_ = false;
+  }
+  if (in.segment) {
+    trajectory::Sample<R> k;
+    k.q = static_cast<R>(in.knot_q_rad);
+    k.qd = static_cast<R>(in.knot_qd_rad_s);
+    k.qdd = static_cast<R>(in.knot_qdd_rad_s2);
+    st = control_.stream_to(cycle, cycle + in.knot_in_cycles, k, static_cast<R>(in.knot_torque_Nm));
+    commanded_stop_ = false;
+  }
+  if (st != trajectory::Status::kOk) counters_.commands_refused = sat_add(counters_.commands_refused, 1);
 }
 
 // The drive's heartbeat, then from the first expected feedback on the watchdog, the limits on
@@ -398,7 +504,8 @@ void Joint<S>::sequence(uint32_t cycle, StepOutputs& out) {
   fb.valid = supervisor_.valid();
   fb.state = supervisor_.feedback().state;
   fb.limits = supervisor_.limits();
-  const BringupStep s = bringup_.apply(phase_, cycle, fb, cmd_.controlword);
+  const bool enable_allowed = !cfg_.commanded || port_.power_requested();
+  const BringupStep s = bringup_.apply(phase_, cycle, fb, cmd_.controlword, enable_allowed);
   if (s.send) emit(out, s.frame);
   phase_ = s.phase;
   switch (s.event) {
@@ -409,7 +516,9 @@ void Joint<S>::sequence(uint32_t cycle, StepOutputs& out) {
       supervisor_.restart_watchdog();
       break;
     case BringupEvent::kEnabled:
-      control_.start(cycle, supervisor_.feedback().position_counts, hold_on_enable_);
+      control_.start(cycle, supervisor_.feedback().position_counts,
+                     hold_on_enable_ || cfg_.commanded);
+      commanded_stop_ = false;
       motion_.restart(supervisor_.feedback().position_counts, cycle,
                       static_cast<double>(control_.reference(cycle).q));
       if (hold_on_enable_) counters_.holds = sat_add(counters_.holds, 1);
@@ -433,6 +542,11 @@ void Joint<S>::close_loop(uint32_t cycle, StepOutputs& out) {
   if (!control_.apply(cycle, fresh, cmd_)) {
     enter_fault(FaultKind::kControlInvalid, 0, out);
     return;
+  }
+  if (phase_ == Phase::kRunning && commanded_stop_ &&
+      control_.source().at_rest(static_cast<R>(control_.time_s(cycle)))) {
+    control_.hold_reference(cycle);  // the commanded stop came to rest: hold there
+    commanded_stop_ = false;
   }
   if (phase_ != Phase::kStopping) return;
   if (first_stop_cycle && control_.ran()) {
@@ -517,12 +631,14 @@ ReactionState Joint<S>::reaction() const {
 template <class S>
 void Joint<S>::step(const StepInputs& in, StepOutputs& out) {
   out.count = 0;
+  out.system_count = 0;
   out.telemetry = Telemetry{};
   if (!ok_) return;
   begin_cycle(in);
   ingest(in, out);
   supervise(in.cycle, out);
   sequence(in.cycle, out);
+  if (cfg_.commanded) command(in.cycle, out);
   close_loop(in.cycle, out);
   emit_cycle(in.cycle, out);
   out.telemetry = telemetry(in.cycle);

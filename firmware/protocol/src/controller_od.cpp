@@ -31,7 +31,7 @@ constexpr std::array<od::Entry, kEntryCount> kEntries{{
   {0x1018u, 4, DT::kUnsigned32, AC::kRo, false, 0, kU32, 0, "Serial number"},
   {0x1019u, 0, DT::kUnsigned8, AC::kRw, false, 2, 240, 240, "Synchronous counter overflow value (drive bus SYNC)", kWritablePreOperational},
   {0x1029u, 0, DT::kUnsigned8, AC::kConst, false, 1, 1, 1, "Highest sub-index supported"},
-  {0x1029u, 1, DT::kUnsigned8, AC::kRw, false, 0, 2, 1, "Communication error (0 pre-operational, 1 no change, 2 stopped)", kWritableAtStandstill},
+  {0x1029u, 1, DT::kUnsigned8, AC::kRw, false, 1, 1, 1, "Communication error (1 no change: the joint stops and holds, its NMT state stays)", kWritableAtStandstill},
   {0x1400u, 0, DT::kUnsigned8, AC::kConst, false, 2, 2, 2, "Highest sub-index supported"},
   {0x1400u, 1, DT::kUnsigned32, AC::kRo, false, 0, kU32, 0x200, "COB-ID used by RPDO", kWritableAlways, true},
   {0x1400u, 2, DT::kUnsigned8, AC::kConst, false, 0, 0, 0, "Transmission type (0: taken over at the next SYNC)"},

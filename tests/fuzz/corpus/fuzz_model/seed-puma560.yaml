@@ -18,10 +18,12 @@
 # Motor placement [C]: each motor on the preceding link, on its joint's axis (the default).
 # The real wrist motors sit in the forearm and drive through coupled transmissions; that
 # coupling is not modelled. Motor masses [C] 0 (the toolbox lumps them into the links).
-# Brakes [C]: the toolbox gives none; one per joint (an assumption), holding torque about
-# 2x the worst static gravity torque of the rated 2.5 kg payload over the joint range
-# (tests/sim/brake_test.cpp computes it), engage 20 ms, release 30 ms (the order of a
-# spring-applied servo-motor brake's data-sheet times; not PUMA data).
+# Brakes [C]: the toolbox gives none; one per joint (an assumption). Sizing rule: the brake holds
+# twice the motor's peak torque, so that it holds a joint the motor no longer can (a payload
+# beyond the rating); at the link H = max(2x the worst static gravity torque of the rated
+# 2.5 kg payload over the joint range, 2 k_t I_max |k_r|), rounded up to a multiple of 5 N m
+# (tests/sim/brake_test.cpp computes it from this file). Engage 20 ms, release 30 ms (the
+# order of a spring-applied servo-motor brake's data-sheet times; not PUMA data).
 name: puma560
 gravity_m_s2: [0.0, 0.0, -9.81]   # [K]
 joints:
@@ -48,7 +50,7 @@ joints:
       encoder_cpr: 1000  # [C] 250-line quadrature encoder on the motor
       velocity_source: encoder   # [C] velocity differentiated from the encoder
       motor_mass_kg: 0.0         # [C]
-    brake: {holding_torque_Nm: 50.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] no gravity on the waist; as the elbow's
+    brake: {holding_torque_Nm: 175.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] the rule: 2x the motor peak 86.4 N m (no gravity on the waist)
   - name: shoulder
     dh: {a_m: 0.4318, alpha_rad: 0.0, d_m: 0.0}   # [K]
     limits_rad: [-1.9198621771937625, 1.9198621771937625]   # [K] +-110 deg
@@ -72,7 +74,7 @@ joints:
       encoder_cpr: 1000  # [C] 250-line quadrature encoder on the motor
       velocity_source: encoder   # [C] velocity differentiated from the encoder
       motor_mass_kg: 0.0         # [C]
-    brake: {holding_torque_Nm: 150.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] 2.2x the worst static gravity torque with the rated 2.5 kg payload (69.1 N m)
+    brake: {holding_torque_Nm: 300.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] the rule: 2x the motor peak 148.8 N m (2x gravity with the rated payload: 138.1)
   - name: elbow
     dh: {a_m: 0.0203, alpha_rad: -1.5707963267948966, d_m: 0.15005}   # [K]
     limits_rad: [-2.356194490192345, 2.356194490192345]   # [K] +-135 deg
@@ -96,7 +98,7 @@ joints:
       encoder_cpr: 1000  # [C] 250-line quadrature encoder on the motor
       velocity_source: encoder   # [C] velocity differentiated from the encoder
       motor_mass_kg: 0.0         # [C]
-    brake: {holding_torque_Nm: 50.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] 2.3x the worst with the rated payload (21.8 N m)
+    brake: {holding_torque_Nm: 150.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] the rule: 2x the motor peak 74.1 N m (2x gravity: 43.7)
   - name: wrist_roll
     dh: {a_m: 0.0, alpha_rad: 1.5707963267948966, d_m: 0.4318}   # [K]
     limits_rad: [-4.642575810304916, 4.642575810304916]   # [K] +-266 deg
@@ -120,7 +122,7 @@ joints:
       encoder_cpr: 1000  # [C] 250-line quadrature encoder on the motor
       velocity_source: encoder   # [C] velocity differentiated from the encoder
       motor_mass_kg: 0.0         # [C]
-    brake: {holding_torque_Nm: 6.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] 2.5x the worst with the rated payload 0.1 m beyond the wrist centre (2.44 N m)
+    brake: {holding_torque_Nm: 25.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] the rule: 2x the motor peak 11.4 N m (2x gravity: 4.9)
   - name: wrist_bend
     dh: {a_m: 0.0, alpha_rad: -1.5707963267948966, d_m: 0.0}   # [K]
     limits_rad: [-1.7453292519943295, 1.7453292519943295]   # [K] +-100 deg
@@ -144,7 +146,7 @@ joints:
       encoder_cpr: 1000  # [C] 250-line quadrature encoder on the motor
       velocity_source: encoder   # [C] velocity differentiated from the encoder
       motor_mass_kg: 0.0         # [C]
-    brake: {holding_torque_Nm: 6.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] 2.4x the worst with the rated payload (2.48 N m)
+    brake: {holding_torque_Nm: 25.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] the rule: 2x the motor peak 10.8 N m (2x gravity: 5.0)
   - name: wrist_swivel
     dh: {a_m: 0.0, alpha_rad: 0.0, d_m: 0.0}   # [K]
     limits_rad: [-4.642575810304916, 4.642575810304916]   # [K] +-266 deg
@@ -168,4 +170,4 @@ joints:
       encoder_cpr: 1000  # [C] 250-line quadrature encoder on the motor
       velocity_source: encoder   # [C] velocity differentiated from the encoder
       motor_mass_kg: 0.0         # [C]
-    brake: {holding_torque_Nm: 6.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] as joints 4 and 5 (no static gravity torque)
+    brake: {holding_torque_Nm: 25.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] the rule: 2x the motor peak 11.5 N m (no static gravity torque)

@@ -40,7 +40,7 @@ joints:
       velocity_source: tachometer   # [T] the scheme-2 example feeds back the motor velocity
       motor_mass_kg: 5.0            # [T] m_m1 (on the base: no dynamic effect)
       carrier_link: 0               # [T] motor 1 sits on the base, at joint 1
-    brake: {holding_torque_Nm: 2500.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] 2.0x the worst static gravity torque with the 10 kg tip payload (1226 N m)
+    brake: {holding_torque_Nm: 20000.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] the sizing rule: 2x the motor peak k_t I_max k_r = 10000 N m (2x gravity with the 10 kg tip payload: 2452.5)
   - name: elbow
     dh: {a_m: 1.0, alpha_rad: 0.0, d_m: 0.0}        # [T] a2 = 1 m
     limits_rad: [-3.141592653589793, 3.141592653589793]  # [C] as joint 1
@@ -66,7 +66,7 @@ joints:
       carrier_link: 1               # [T] motor 2 is carried by link 1, at the elbow
       motor_position_m: [0.0, 0.0, 0.0]  # elbow = origin of frame 1
       motor_axis: [0.0, 0.0, 1.0]        # parallel to joint 2's axis
-    brake: {holding_torque_Nm: 700.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] 2.0x the worst with the 10 kg tip payload (343 N m)
+    brake: {holding_torque_Nm: 20000.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] the sizing rule: 2x the motor peak 10000 N m (2x gravity with the 10 kg tip payload: 686.7)
 # [T] load_m: a 10 kg point mass at the tip (the origin of frame 2, the end of link 2).
 payload:
   mass_kg: 10.0

@@ -4,8 +4,10 @@
 #
 # [T] = value from the textbook; [C] = chosen here because the textbook does not give it
 # (the reason is on the line).
-# Brakes [C]: the textbook has none; holding torque 2x the worst static gravity torque with
-# the 10 kg tip payload over the joint range (tests/sim/brake_test.cpp), engage 20 ms,
+# Brakes [C]: the textbook has none; holding torque by the rule of puma560.yaml: twice the
+# motor's peak torque k_t I_max k_r and twice the worst static gravity torque with the 10 kg
+# tip payload over the joint range, rounded up to 5 N m (tests/sim/brake_test.cpp). I_max
+# here is a limit chosen never to bind, so the motor peak rules: 20 kN m. Engage 20 ms,
 # release 30 ms: assumptions.
 name: textbook-2link
 # [T] joint axes horizontal, gravity in the plane of motion. [C] the plane is x-y of the base
@@ -41,7 +43,7 @@ joints:
       velocity_source: tachometer   # [T] the scheme-2 example feeds back the motor velocity
       motor_mass_kg: 5.0            # [T] m_m1 (on the base: no dynamic effect)
       carrier_link: 0               # [T] motor 1 sits on the base, at joint 1
-    brake: {holding_torque_Nm: 2500.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] 2.0x the worst static gravity torque with the 10 kg tip payload (1226 N m)
+    brake: {holding_torque_Nm: 20000.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] the sizing rule: 2x the motor peak k_t I_max k_r = 10000 N m (2x gravity with the 10 kg tip payload: 2452.5)
   - name: elbow
     dh: {a_m: 1.0, alpha_rad: 0.0, d_m: 0.0}        # [T] a2 = 1 m
     limits_rad: [-3.141592653589793, 3.141592653589793]  # [C] as joint 1
@@ -67,4 +69,4 @@ joints:
       carrier_link: 1               # [T] motor 2 is carried by link 1, at the elbow
       motor_position_m: [0.0, 0.0, 0.0]  # elbow = origin of frame 1
       motor_axis: [0.0, 0.0, 1.0]        # parallel to joint 2's axis
-    brake: {holding_torque_Nm: 700.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] 2.0x the worst with the 10 kg tip payload (343 N m)
+    brake: {holding_torque_Nm: 20000.0, engage_delay_s: 0.020, release_delay_s: 0.030}   # [C] the sizing rule: 2x the motor peak 10000 N m (2x gravity with the 10 kg tip payload: 686.7)

@@ -70,16 +70,27 @@ class JointPort {
     send_outputs();
   }
   // One frame of the joint's own outside a step (a heartbeat before the first SYNC).
-  void send(const protocol::Frame& f) {
-    hal::CanFrame h;
-    if (!buslink::to_hal(f, h) || bus_.send(h, hal::Timeout::from_ms(10)) != hal::Status::ok) {
-      ++send_failures_;
-    }
-  }
+  void send(const protocol::Frame& f) { send(f, &bus_); }
 
   joint::Joint<S>& joint() { return joint_; }
   const joint::Joint<S>& joint() const { return joint_; }
   hal::CanBus& bus() { return bus_; }
+  // A second bus for the joint's supervisor (dservo-fw --system-bus): the command port's frames
+  // go out there, and take_system() takes what came there. nullptr: one bus.
+  void set_system_bus(hal::CanBus* b) { system_bus_ = b; }
+  bool has_system_bus() const { return system_bus_ != nullptr; }
+  // Every frame waiting on the system bus, without blocking, into the coming step's batch. The
+  // two buses are two sockets, so a frame's place relative to the SYNC is not known: the
+  // supervisor's commands are bound by the SYNC counter they name (a move's start, a knot's
+  // tag), not by the window they came in, so taking one a cycle early changes nothing.
+  void take_system() {
+    if (system_bus_ == nullptr) return;
+    hal::CanFrame h;
+    while (!batch_.full() && system_bus_->receive(h, hal::Timeout::no_wait()) == hal::Status::ok) {
+      protocol::Frame f;
+      if (bridge_.to_protocol(h, f)) batch_.push(f);
+    }
+  }
   const RunStats& stats() const { return stats_; }
   // What the last step (or start, or stop) made: its frames, as sent, and its telemetry row.
   const joint::StepOutputs& last_outputs() const { return out_; }
@@ -101,11 +112,20 @@ class JointPort {
     last_sync_counter_ = in.sync_counter;
   }
   void send_outputs() {
+    // The status for the supervisor first (on the system bus when there is one), then the
+    // drive's frames (RPDO1 last: what ends this joint's cycle at the SYNC producer).
+    hal::CanBus* system = system_bus_ != nullptr ? system_bus_ : &bus_;
+    for (std::size_t i = 0; i < out_.system_count; ++i) send(out_.system_frames[i], system);
     for (std::size_t i = 0; i < out_.count; ++i) send(out_.frames[i]);
+  }
+  void send(const protocol::Frame& f, hal::CanBus* on) {
+    hal::CanFrame h;
+    if (!buslink::to_hal(f, h) || on->send(h, hal::Timeout::from_ms(10)) != hal::Status::ok) ++send_failures_;
   }
 
   joint::Joint<S>& joint_;
   hal::CanBus& bus_;
+  hal::CanBus* system_bus_ = nullptr;
   TelemetryWriter* telemetry_;
   buslink::FrameBridge bridge_;
   buslink::FrameList<kBatch> batch_;

@@ -18,6 +18,7 @@ struct FwSummary {
   unsigned joint = 0, controller_node_id = 0, drive_node_id = 0;
   std::string mode;  // "lockstep" or "realtime"
   uint64_t cycles = 0, running_cycles = 0;
+  uint64_t sync_cycles = 0;  // SYNC periods from the first SYNC to the last one taken
   // Feedback frames (TPDO1) that failed a check, by reason, and status frames (TPDO2).
   struct Rejected {
     uint32_t total = 0, wrong_crc = 0, wrong_length = 0, repeated = 0, wrong_sequence = 0;
@@ -34,6 +35,14 @@ struct FwSummary {
   // Fault reactions: the stops taken, by kind and outcome, and every stop's record.
   uint32_t ss1_stops = 0, sto_stops = 0, stops_at_rest = 0, escalations = 0;
   uint32_t nmt_stops = 0, nmt_resets = 0, holds = 0, fault_resets = 0;
+  // A commanded joint: its controller's state at the end and what its supervisor's commands did.
+  bool commanded = false;
+  std::string command_state;
+  int command_mode = 0;
+  unsigned command_statusword = 0;
+  joint::CommandPortCounters command{};
+  protocol::system::StreamCounters stream{};  // the knot receiver's (dropped knots by reason)
+  uint32_t commands_refused = 0;  // moves/segments/stops the control step refused
   std::vector<joint::StopRecord> stops;
   uint32_t stops_dropped = 0;
   std::string final_reaction;  // running, ss1, sto, holding, none
@@ -68,6 +77,8 @@ struct FwEnd {
   const joint::SafeStop* stops = nullptr;  // the stop records (may be nullptr)
   joint::SupervisionPeaks peaks{};
   const char* run_end = "stopped";
+  const joint::CommandPort* command = nullptr;  // a commanded joint's port (nullptr: not commanded)
+  uint64_t sync_cycles = 0;  // SyncRunner::sync_cycles
 };
 
 // The summary of a joint's run from its counters, its end, its run statistics and the loop's

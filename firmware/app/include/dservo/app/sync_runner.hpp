@@ -120,6 +120,7 @@ class SyncRunner {
   // Steps the current cycle; every cycle between the last one answered and this one is a
   // skipped cycle (passed to the step as missed deadlines).
   void finish_cycle(const RunControl& ctl) {
+    port_.take_system();  // a second bus: the supervisor's frames that came meanwhile
     const uint32_t skipped = sync_.cycle() - (answered_ ? last_answered_ + 1u : 0u);
     counters_.skipped_cycles += skipped;
     port_.step(sync_.cycle(), sync_.counter(), skipped, ctl.take_fault_reset());
@@ -127,6 +128,9 @@ class SyncRunner {
     answered_ = true;
   }
   uint32_t cycle() const { return sync_.cycle(); }
+  // SYNC periods from the first SYNC to the newest one taken (that one's cycle + 1; 0 before
+  // the first): the cycles stepped plus those skipped.
+  uint64_t sync_cycles() const { return sync_.started() ? uint64_t{sync_.cycle()} + 1 : 0; }
   const SyncRunnerCounters& counters() const { return counters_; }
   // Realtime (measure_latency): per stepped cycle, from taking its SYNC off the bus to the
   // step's frames handed to the bus (RPDO1 the last of them); 10 us buckets. Lockstep: empty.

@@ -10,7 +10,7 @@ namespace dservo::buslink {
 
 // A short list of exact 11-bit COB-IDs, capacity in the type.
 struct CobIdList {
-  static constexpr std::size_t kCapacity = 8;
+  static constexpr std::size_t kCapacity = 16;  // hal::kCanMaxFilters
   std::array<uint32_t, kCapacity> ids{};
   std::size_t count = 0;
   constexpr bool add(uint32_t id) {
@@ -24,5 +24,13 @@ struct CobIdList {
 // drive's EMCY, TPDO1, TPDO2, SDO answers and heartbeat. Nothing of the other joints: each
 // controller knows only its own joint.
 CobIdList controller_listens_to(uint8_t drive_node_id);
+// A commanded controller (node `controller_node_id`) on a one-bus system listens to its drive
+// as above and to its supervisor: its RPDO1..RPDO4 of the system bus, the supervisor's
+// heartbeat (firmware/protocol system.hpp) and SDO requests to its own server (0x600 + node).
+CobIdList commanded_controller_listens_to(uint8_t drive_node_id, uint8_t controller_node_id);
+// On a second bus, the system bus (dservo-fw --system-bus): what a commanded controller listens
+// to there, its RPDO1..RPDO4, the supervisor's heartbeat and its SDO requests (the SYNC and NMT
+// stay on the drive bus, where controller_listens_to takes them).
+CobIdList system_bus_controller_listens_to(uint8_t controller_node_id);
 
 }  // namespace dservo::buslink

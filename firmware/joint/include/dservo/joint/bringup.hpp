@@ -77,7 +77,13 @@ class DriveBringup {
 
   // One cycle of the phases kWaitDrive .. kEnabling (other phases come back unchanged). Updates
   // the controlword of the enabling sequence in `controlword`.
-  BringupStep apply(Phase phase, uint32_t cycle, const BringupFeedback& fb, uint16_t& controlword);
+  // `enable_allowed` false: the drive is started and its feedback flows, but enabling waits
+  // (a commanded joint whose supervisor has not enabled it), with no timeout.
+  BringupStep apply(Phase phase, uint32_t cycle, const BringupFeedback& fb, uint16_t& controlword,
+                    bool enable_allowed = true);
+  // Enabling again a started and configured drive (a commanded joint re-enabled after its
+  // supervisor disabled it): the CiA 402 sequence from `cycle`, with its timeout.
+  void begin_enabling(uint32_t cycle) { phase_cycle_ = cycle; }
 
   bool drive_started() const { return drive_started_; }  // NMT Start sent (and not revoked)
   uint32_t sdo_aborts() const { return sdo_aborts_; }

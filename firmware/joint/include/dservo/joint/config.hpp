@@ -6,6 +6,7 @@
 #include <cstdint>
 
 #include "dservo/control/servo.hpp"
+#include "dservo/joint/command_port.hpp"
 #include "dservo/joint/states.hpp"
 #include "dservo/protocol/cyclic.hpp"
 #include "dservo/protocol/frame.hpp"
@@ -107,6 +108,12 @@ struct JointConfig {
   uint16_t drive_consumer_time_ms = 0;        // written to the drive's 0x1016 sub 1 (0 = off)
   uint32_t drive_heartbeat_timeout_ms = 0;    // this node watches the drive's heartbeat (0 = off)
   bool autostart = true;  // enter Operational by itself after boot (CiA 302 self-starting node)
+  // Commanded by a supervisor on the system bus (command_port.hpp): the drive is enabled only
+  // while the supervisor keeps the controller in Operation enabled (or Quick stop active); the
+  // loop then holds where the joint is and follows PP moves and CSP streams, and `trajectory`
+  // is not followed. false: the firmware-alone example, following `trajectory` from power-on.
+  bool commanded = false;
+  CommandPortConfig command{};  // node_id and period_us are the joint's own
   SupervisionConfig supervision{};
   StopConfig stop{};
   ReactionTable reactions = default_reactions();

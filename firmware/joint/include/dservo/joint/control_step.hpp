@@ -42,6 +42,32 @@ class ControlStep {
   // the ramp cannot be made (a non-finite state or limit): the caller stops by STO instead.
   bool begin_stop(uint32_t cycle, const protocol::Feedback& fb,
                   const trajectory::StopLimits<R>& limits);
+  // Commanded motion (PP, CSP), each from the reference in force at `cycle` (its q, q', q'':
+  // the reference goes on without a step, so no transfer is needed). On a bad argument nothing
+  // changes and the status says why.
+  //   a quintic move to rest at q1 in duration_s, or a trapezoid within `lim`;
+  trajectory::Status begin_move_quintic(uint32_t cycle, R q1_rad, R duration_s);
+  trajectory::Status begin_move_trapezoid(uint32_t cycle, R q1_rad,
+                                          const trajectory::ProfileLimits<R>& lim);
+  //   the stream segment to knot b (in force at cycle `b_cycle`, torque offset tau_b_Nm, joint
+  //   side), from the reference and the torque offset in force at `cycle`;
+  trajectory::Status stream_to(uint32_t cycle, uint32_t b_cycle, const trajectory::Sample<R>& b,
+                               R tau_b_Nm);
+  //   the segment from knot a (at a_cycle) to knot b (at b_cycle), both from the stream;
+  trajectory::Status stream_segment(uint32_t a_cycle, const trajectory::Sample<R>& a, R tau_a_Nm,
+                                    uint32_t b_cycle, const trajectory::Sample<R>& b, R tau_b_Nm);
+  //   a controlled stop commanded on the bus (quick stop, halt, a lost stream or supervisor):
+  //   the jerk-limited ramp to rest from the reference in force (the joint follows it: the
+  //   loop is closed and tracking), not from the measured state as a fault's stop.
+  trajectory::Status begin_commanded_stop(uint32_t cycle, const trajectory::StopLimits<R>& limits);
+  // Hold the reference's position from `cycle` on (after a commanded stop came to rest).
+  void hold_reference(uint32_t cycle) {
+    source_.hold(source_.at(static_cast<R>(time_s(cycle))).q);
+  }
+  // The torque offset in force at `cycle` (joint side; 0 until a stream has run).
+  double torque_offset_Nm(uint32_t cycle) const {
+    return static_cast<double>(source_.torque_offset_Nm(static_cast<R>(time_s(cycle))));
+  }
   // The source's sample at cycle `cycle` (joint side), without running the loop.
   trajectory::Sample<R> reference(uint32_t cycle) const {
     return source_.at(static_cast<R>(time_s(cycle)));
@@ -75,9 +101,12 @@ class ControlStep {
     return cfg_.trajectory.bus_time ? cycle : cycle - run_start_cycle_;
   }
   control::ServoInput<S> input(const trajectory::Sample<R>& s, const protocol::Feedback& fb,
-                               uint32_t k) const;
+                               double d_hat_motor_Nm) const;
+  // The disturbance estimate of (7) at the motor for source `src`: the stream's torque offset
+  // once a stream has run since start(), else the planned table at trajectory cycle k.
+  double d_hat_motor_Nm(const MotionSource<R>& src, uint32_t k, R t_s) const;
   // The command of one apply with reference `s` from a copy of the loop state.
-  double trial_V(const trajectory::Sample<R>& s, const protocol::Feedback& fb, uint32_t k) const;
+  double trial_V(const trajectory::Sample<R>& s, const protocol::Feedback& fb, double d_hat) const;
   void shift_integral(double dv_V);
 
   JointConfig cfg_{};
@@ -89,6 +118,7 @@ class ControlStep {
   bool transfer_pending_ = false;  // the next apply with fresh feedback makes the transfer
   double transfer_V_ = 0;
   uint32_t run_start_cycle_ = 0;
+  bool streamed_ = false;  // a stream has run since start(): its offset replaces the table
   double q_d_rad_ = 0;
   double e_rad_ = 0;
   bool ran_ = false;

@@ -19,8 +19,13 @@
 //   supervisor.hpp         feedback E2E, watchdog, limits, the drive's state and heartbeat
 //   motion_supervisor.hpp  following error, saturation, feedback jump and frozen feedback
 //   bringup.hpp            wait drive -> configure (SDO) -> start (NMT) -> enable (CiA 402)
-//   motion_source.hpp      what the loop follows: the trajectory, a stop ramp, a hold
+//   motion_source.hpp      what the loop follows: the trajectory, a stop ramp, a hold, a
+//                          commanded move, a stream segment with its torque offset
 //   control_step.hpp       the source, the scheme's servo_apply, quantisation to the bus
+//   command_port.hpp       the supervisor's CiA 402 device on the system bus (PP, CSP, halt,
+//                          quick stop, link stops), reduced per SYNC to an intent for the loop
+//                          (a commanded joint, JointConfig::commanded: step() runs it between
+//                          sequence and control)
 //   safe_stop.hpp          the end of a controlled stop (rest, timeout) and the stop records
 //
 // States (see firmware/app/README.md for the full table):
@@ -45,6 +50,7 @@
 #include "dservo/control/servo.hpp"
 #include "dservo/joint/bringup.hpp"
 #include "dservo/joint/command.hpp"
+#include "dservo/joint/command_port.hpp"
 #include "dservo/joint/config.hpp"
 #include "dservo/joint/control_step.hpp"
 #include "dservo/joint/encoder.hpp"
@@ -104,6 +110,7 @@ struct Counters {
   uint32_t nmt_resets = 0;      // NMT reset node / reset communication applied
   uint32_t holds = 0;           // loop closures that hold the measured position
   uint32_t fault_resets = 0;    // latched faults cleared by a fault-reset request
+  uint32_t commands_refused = 0;  // commanded moves/segments/stops the control step refused
 };
 
 struct StepInputs {
@@ -125,6 +132,10 @@ inline constexpr std::size_t kMaxOutFrames = 8;
 struct StepOutputs {
   std::array<proto::Frame, kMaxOutFrames> frames{};
   std::size_t count = 0;
+  // A commanded joint's status for its supervisor (system bus; on a one-bus system the
+  // application sends them on that bus before `frames`).
+  std::array<proto::Frame, kMaxPortFrames> system_frames{};
+  std::size_t system_count = 0;
   Telemetry telemetry{};
 };
 
@@ -153,6 +164,8 @@ class Joint {
   const SafeStop& stops() const { return stop_; }
   const SupervisionPeaks& supervision_peaks() const { return motion_.peaks(); }
   uint32_t feedback_window_peak() const { return supervisor_.window_bad_peak(); }
+  // The supervisor's side of a commanded joint (state, mode, statusword, counters).
+  const CommandPort& command_port() const { return port_; }
 
  private:
   // The five parts of a cycle (step()).
@@ -160,6 +173,9 @@ class Joint {
   void ingest(const StepInputs& in, StepOutputs& out);
   void supervise(uint32_t cycle, StepOutputs& out);
   void sequence(uint32_t cycle, StepOutputs& out);
+  void command(uint32_t cycle, StepOutputs& out);
+  void apply_intent(const CommandIntent& in, uint32_t cycle, StepOutputs& out);
+  void reset_fault(uint32_t cycle, StepOutputs& out);
   void close_loop(uint32_t cycle, StepOutputs& out);
   void emit_cycle(uint32_t cycle, StepOutputs& out);
   Telemetry telemetry(uint32_t cycle) const;
@@ -205,6 +221,8 @@ class Joint {
   DriveBringup bringup_{};
   ControlStep<S> control_{};
   SafeStop stop_{};
+  CommandPort port_{};
+  bool commanded_stop_ = false;  // a commanded stop ramp runs: hold at its end
   DriveCommand cmd_{};
   uint8_t sync_counter_ = 0;  // StepInputs::sync_counter of the cycle being stepped
   uint8_t answered_sync_ = 0;  // the SYNC counter the last RPDO1 was bound to (0: none yet)

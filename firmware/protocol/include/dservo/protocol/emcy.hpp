@@ -59,6 +59,18 @@ struct Emergency {
   std::array<uint8_t, 5> manufacturer{};  // project use: byte 3 = E2E status or 0
 };
 
+// The joint controller's use of the manufacturer field (README, "System bus frames"):
+// byte 3 the fault kind (the firmware's FaultKind number), bytes 4..5 a detail, little-endian.
+inline void set_controller_fault(Emergency& e, uint8_t kind, uint16_t detail) {
+  e.manufacturer[0] = kind;
+  e.manufacturer[1] = static_cast<uint8_t>(detail & 0xFFu);
+  e.manufacturer[2] = static_cast<uint8_t>(detail >> 8);
+}
+inline uint8_t controller_fault_kind(const Emergency& e) { return e.manufacturer[0]; }
+inline uint16_t controller_fault_detail(const Emergency& e) {
+  return static_cast<uint16_t>(e.manufacturer[1] | e.manufacturer[2] << 8);
+}
+
 bool encode_emcy(uint8_t node_id, const Emergency& e, Frame& out);  // false: invalid node id
 // False unless id is 0x081..0x0FF, len == 8 and the reserved bit 6 of the error register is 0
 // (encode_emcy never sets it). Writes the sender's node id. Every accepted frame round-trips:

@@ -43,6 +43,8 @@ inline constexpr uint32_t kMaxLessThanMin = 0x06090036u;  // maximum value is le
 inline constexpr uint32_t kGeneral = 0x08000000u;
 inline constexpr uint32_t kCannotStore = 0x08000020u;  // data cannot be transferred or stored
                                                        // (here: an RPDO-only object, kRww)
+inline constexpr uint32_t kLocalControl = 0x08000021u;  // data cannot be transferred or stored
+                                                        // because of local control
 inline constexpr uint32_t kDeviceState = 0x08000022u;  // not in the present device state
 }  // namespace abort_code
 
