@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <thread>
 #include <vector>
 
@@ -155,13 +156,17 @@ TEST(LoopbackBus, TimingModelSerialisesWaitingFramesByPriority) {
   std::vector<std::uint32_t> got;
   CanFrame f;
   while (got.size() < 4 && b->receive(f, kGenerous) == Status::ok) got.push_back(f.id);
-  // 0x700 either took the idle bus before the others reached the broker, or all four waited
-  // together; either way the waiting ones leave lowest id first (strict order on virtual time:
-  // BusModelTiming tests).
-  const std::vector<std::uint32_t> alone{0x700, 0x100, 0x200, 0x300};
-  const std::vector<std::uint32_t> together{0x100, 0x200, 0x300, 0x700};
-  EXPECT_TRUE(got == alone || got == together)
-      << got.size() << " frames, first " << (got.empty() ? 0 : got[0]);
+  // The first frame is whichever the broker had when the bus was idle: 0x700 alone, or the
+  // lowest of the ones that had reached it together (0x100 when all four had, 0x300 when only
+  // 0x700 and 0x300 had: seen on a loaded machine). The other three surely wait out its 135 ms
+  // on the bus, and they leave lowest id first (strict order on virtual time: BusModelTiming
+  // tests).
+  ASSERT_EQ(got.size(), 4u);
+  std::vector<std::uint32_t> rest(got.begin() + 1, got.end());
+  std::vector<std::uint32_t> sorted = rest;
+  std::sort(sorted.begin(), sorted.end());
+  EXPECT_EQ(rest, sorted) << "first " << got[0] << ": the waiting frames did not leave lowest id first";
+  EXPECT_TRUE(got[0] == 0x700 || got[0] == 0x300 || got[0] == 0x100) << got[0];
   BusStats s;
   ASSERT_EQ(query_loopback_stats(name, s, kGenerous), Status::ok);
   EXPECT_EQ(s.bits_on_bus, 4u * worst_case_frame_bits(frame(0x100, 0)).arbitration_bits);
