@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <vector>
 
 #include "dservo/protocol/controller_od.hpp"
@@ -233,9 +234,31 @@ TEST(CommandedJoint, FaultResetByControlwordRestartsFromWhereTheJointIs) {
   EXPECT_EQ(r.rig.joint.fault(), FaultKind::kNone);
   EXPECT_EQ(r.rig.joint.command_port().state(), dp::cia402::State::kSwitchOnDisabled);
   const double q_reset = r.q_rad();
-  r.enable(1);
+  EXPECT_GT(std::fabs(q_reset), 0.1) << "the reset is away from the configured q0 (0 rad)";
+  // From the enable on, every cycle's |Δv_c| (the amplifier voltage command). Measured: 0 V
+  // (the joint holds where it is, with no error to act on); with the loop started on the
+  // configured trajectory from q0 instead (joint.cpp's hold flag forced off), 231 V in one
+  // cycle and then a following-error fault.
+  double worst_dv = 0, last_v = r.rig.out.telemetry.v_c_V, v_limit = 0;
+  const auto watch = [&] {
+    worst_dv = std::fmax(worst_dv, std::fabs(r.rig.out.telemetry.v_c_V - last_v));
+    last_v = r.rig.out.telemetry.v_c_V;
+  };
+  r.step({r.command(cw::kCmdShutdown, 1)});
+  watch();
+  r.step({r.command(cw::kCmdSwitchOn, 1)});
+  watch();
+  r.step({r.command(cw::kCmdEnableOperation, 1)});
+  watch();
+  for (int i = 0; i < 550; ++i) {
+    r.step();
+    watch();
+  }
+  v_limit = r.rig.joint.config().servo.v_max_V;
+  std::printf("fault reset at q = %.4f rad: worst |dv_c| per cycle %.4f V after the enable (limit %.1f V)\n", q_reset,
+              worst_dv, v_limit);
   ASSERT_EQ(r.rig.joint.phase(), Phase::kRunning);
-  r.run(500);
+  EXPECT_LT(worst_dv, 0.1);
   EXPECT_NEAR(r.q_rad(), q_reset, 1e-3);
   EXPECT_EQ(r.rig.joint.counters().fault_resets, 1u);
 }
