@@ -114,8 +114,8 @@ def check_nmt_stop(frames, joint, c):
 
 def check_common(c, frames, errors, summary, drive, joint, realtime):
     if realtime:
-        # The real-time firmware's timer is not locked to the drive's SYNC (an open item,
-        # firmware/app/README.md); in the emulated guest its ticks overrun by hundreds, and a
+        # The real-time firmware steps on the drive's SYNC, but in the emulated guest neither
+        # process keeps 1 kHz (the stand-in drive's timer overruns by hundreds in a run): a
         # command that goes out after a later SYNC is bound to an earlier cycle: late, counted
         # and refused by the drive. That is timing, reported here; any other violation fails.
         late = [e for e in errors if "bound to the cycle" in e]
@@ -128,12 +128,15 @@ def check_common(c, frames, errors, summary, drive, joint, realtime):
                                          f"({summary.get('faults_by_kind')})")
     rej = summary["frames_rejected"]
     if realtime:
-        # The real-time firmware's timer is not locked to the drive's: a TPDO1 that comes after
-        # the tick that answered its SYNC is bound to an earlier cycle and refused as late
-        # (counted, never acted on). Nothing else may be refused.
-        # (More than 7 cycles late, a frame's counter reads as a wrong sequence.)
-        c.expect(rej["total"] == rej.get("late", 0) + rej.get("wrong_sequence", 0),
-                 f"firmware rejected frames other than late ones: {rej}")
+        # A TPDO1 the firmware reads only after a later SYNC (its process not scheduled in
+        # time) is refused by the cycle binding (protocol e2e.hpp, counted, never acted on):
+        # 1..7 cycles late as late, 8..14 as a wrong sequence; one exactly 15 cycles late
+        # carries the counter of the cycle it is read in (the binding's aliasing horizon), and
+        # that cycle's own frame then counts as repeated. All three are timing (a CI run: 23
+        # late, 7 wrong sequence, 1 repeated, with 590 overruns of the drive's timer). Nothing
+        # else may be refused.
+        timing = rej.get("late", 0) + rej.get("wrong_sequence", 0) + rej.get("repeated", 0)
+        c.expect(rej["total"] == timing, f"firmware rejected frames other than late ones: {rej}")
     else:
         c.expect(rej["total"] == 0, f"firmware rejected frames: {rej}")
     c.expect(summary.get("allocations_after_start") == 0,
