@@ -54,7 +54,7 @@ add_dependencies(sweep_e2e_tests dservo)
 
 # Three commanded joints of the PUMA 560 with the simulator and `dservo move` as the supervisor,
 # in real time on the loopback bus: one start cycle, one end cycle, the plant at the targets.
-dservo_add_test(commanded_arm_tests integration SOURCES commanded_arm_test.cpp TIMEOUT 300 SERIAL)
+dservo_add_test(commanded_arm_tests integration SOURCES commanded_arm_test.cpp LIBS nlohmann_json::nlohmann_json TIMEOUT 300 SERIAL)
 target_compile_definitions(commanded_arm_tests PRIVATE DSERVO_TOOL="$<TARGET_FILE:dservo>"
                            DSERVO_SIM="$<TARGET_FILE:dservo-sim>" DSERVO_FW="$<TARGET_FILE:dservo-fw>"
                            DSERVO_CANBUS="$<TARGET_FILE:dservo-canbus>" DSERVO_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

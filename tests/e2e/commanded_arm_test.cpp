@@ -21,6 +21,8 @@
 #include <thread>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "csv.hpp"
 #include "process.hpp"
 #include "run_command.hpp"
@@ -252,6 +254,15 @@ TEST(CommandedArm, StreamsTheDefaultMoveWithAndWithoutTheOnlineFeedforwardInReal
     std::printf("%s", st.out.c_str());
     EXPECT_EQ(st.status, 0) << st.err;
     arm.stop();
+    // The controllers' EMCY and heartbeats went out on the system bus too, in their own slots:
+    // the boot-up and one heartbeat every 100 ms of the run, none dropped.
+    for (int j = 1; j <= 3; ++j) {
+      const nlohmann::json fw =
+          nlohmann::json::parse(slurp(dir + "/fw" + std::to_string(j) + tag + ".json"), nullptr, false);
+      ASSERT_TRUE(fw.contains("command")) << "joint " << j;
+      EXPECT_GT(fw["command"]["events"]["sent"].get<long>(), 10) << "joint " << j;
+      EXPECT_EQ(fw["command"]["events"]["dropped"].get<long>(), 0) << "joint " << j;
+    }
     // Taking the stream, a joint's reference goes from where it held (its measured position when
     // enabled: joints 2 and 3 sag under gravity) to knot 0 within a few cycles; the move begins
     // 0.2 s (200 cycles) later. Its start is looked for from 100 cycles after the first change.

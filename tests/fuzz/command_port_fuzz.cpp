@@ -2,7 +2,8 @@
 // command_port.hpp), fed by a script from the fuzzer's bytes: commands a supervisor sends
 // correctly (any controlword, mode, start counter and set-point id), PP set-points and CSP
 // knots with fuzzer-chosen fields, supervisor heartbeats, arbitrary frames, SDO requests to
-// the controller's server (reads and writes of its objects, any value, in any NMT state), and
+// the controller's server (reads and writes of its objects, any value, in any NMT state), the
+// controller's own EMCY and heartbeat frames for its slot (when the fuzzer turns that on), and
 // SYNCs with a
 // joint situation the fuzzer picks (drive ready or not, a fault, at rest, positions including
 // NaN), with the counter advancing by 1..3.
@@ -18,7 +19,8 @@
 //    Operation enabled; never a move or a segment in the SYNC that begins a stop;
 //  - the loop is closed only in Operation enabled or Quick stop active with the drive ready;
 //  - the statusword's state bits are the pattern of the state;
-//  - counters never decrease;
+//  - counters never decrease; the controller's events sent and dropped never exceed those
+//    queued, and none is sent unless the configuration turns them on;
 //  - after an SDO request, the configuration in force is what the dictionary holds (a
 //    written profile velocity, deceleration, jerk or window, read back in its units) and every
 //    rate the stops use stays > 0.
@@ -27,6 +29,7 @@
 
 #include "dservo/joint/command_port.hpp"
 #include "dservo/protocol/controller_od.hpp"
+#include "dservo/protocol/emcy.hpp"
 #include "dservo/protocol/sdo.hpp"
 #include "fuzz_support.hpp"
 
@@ -82,7 +85,8 @@ void check_counters(const dj::CommandPortCounters& a, const dj::CommandPortCount
   FUZZ_CHECK(b.frames_rejected >= a.frames_rejected && b.setpoints_accepted >= a.setpoints_accepted &&
                  b.setpoints_refused >= a.setpoints_refused && b.link_stops >= a.link_stops &&
                  b.supervisor_timeouts >= a.supervisor_timeouts && b.stream_gaps >= a.stream_gaps &&
-                 b.segments >= a.segments,
+                 b.segments >= a.segments && b.events_sent >= a.events_sent &&
+                 b.events_dropped >= a.events_dropped,
              "a counter decreased");
 }
 
@@ -121,7 +125,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
   const uint8_t periods[] = {1, 2, 4, 8};
   cfg.knot_period = periods[in.u8() & 3];
   cfg.gap_limit = static_cast<uint8_t>(1 + in.u8() % 12);
-  cfg.profile_type = (in.u8() & 1) ? -1 : 0;
+  const uint8_t pt = in.u8();
+  cfg.profile_type = (pt & 1) ? -1 : 0;
+  cfg.events_on_system_bus = (pt & 2) != 0;
   cfg.supervisor_heartbeat = dp::nmt::consumer_entry(sys::kSupervisorNodeId, static_cast<uint16_t>(in.u8()));
   dj::CommandPort a, b;
   a.configure(cfg);
@@ -130,6 +136,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
   uint8_t sync = 0;
   uint32_t cycle = 0;
   dj::PortOutputs oa, ob;
+  uint32_t events_queued = 0;
   while (!in.empty() && cycle < 4000) {
     const uint8_t op = in.u8();
     dp::Frame f;
@@ -161,10 +168,20 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
         dp::nmt::encode_heartbeat(sys::kSupervisorNodeId, dp::nmt::NodeState::kOperational, f);
         pdo = false;
         break;
-      case 4:
+      case 4: {
         f = in.frame();
         pdo = false;  // arbitrary: both twins see the same frame
+        // The controller's own EMCY or heartbeat (what the joint hands the port) for its slot.
+        dp::nmt::Heartbeat h;
+        uint8_t node = 0;
+        dp::emcy::Emergency e;
+        if (dp::nmt::decode_heartbeat(f, h) || dp::emcy::decode_emcy(f, node, e)) {
+          a.queue_event(f);
+          b.queue_event(f);
+          ++events_queued;
+        }
         break;
+      }
       case 5: {  // an SDO request, the same to both twins
         dp::sdo::Message m;
         const uint8_t how = in.u8();
@@ -203,6 +220,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
                    b.statusword());
         FUZZ_CHECK(oa.count <= dj::kMaxPortFrames, "too many frames");
         check_counters(ca, a.counters());
+        FUZZ_CHECK(a.counters().events_sent + a.counters().events_dropped <= events_queued,
+                   "%u events sent and %u dropped of %u queued", a.counters().events_sent,
+                   a.counters().events_dropped, events_queued);
+        FUZZ_CHECK(cfg.events_on_system_bus || a.counters().events_sent == 0, "an event sent with events off");
         continue;
       }
     }

@@ -115,9 +115,30 @@ class JointFwProcesses : public ::testing::Test {
     EXPECT_EQ(r.drive_rc, 0) << slurp(dir_ + "/" + tag + "-drive.log");
     return r;
   }
-  // Stops a running firmware (SIGTERM: exit 0) and its stand-in drive (logs `tag`-fw.log,
-  // `tag`-drive.log); the drive's motor ends within 1 mrad of `q_rad`.
+  // The commanded joint 1 on this bus reports (dservo status --json) a position within 1 mrad
+  // of `q_rad`, read up to 20 times 50 ms apart: on a loaded machine a joint holding there can
+  // be pushed out of that window for a few cycles by missed deadlines (its drive keeps the last
+  // voltage), and the loop brings it back. Every read that is not is printed.
+  void expect_joint_reports(double q_rad) {
+    double q = 1e9;
+    for (int read = 0; read < 20; ++read) {
+      const auto js = dservo::test::run_command_split(std::string(DSERVO_EXE) + " status --bus " + bus() +
+                                                      " --joints 1 --timeout-s 20 --json");
+      ASSERT_EQ(js.status, 0) << js.err;
+      const nlohmann::json j = nlohmann::json::parse(js.out, nullptr, false);
+      ASSERT_TRUE(j.is_array()) << js.out;
+      q = j[0]["q_rad"].get<double>();
+      if (std::fabs(q - q_rad) <= 1e-3) return;
+      std::printf("status read %d: q = %.6f rad, not yet within 1 mrad of %.6f\n", read + 1, q, q_rad);
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    EXPECT_NEAR(q, q_rad, 1e-3);
+  }
+  // Stops a running commanded firmware (SIGTERM: exit 0) once it reports `q_rad`, then its
+  // stand-in drive (logs `tag`-fw.log, `tag`-drive.log); the drive's motor, the independent
+  // truth, ends within 1 mrad of `q_rad`.
   void stop_and_expect_drive_at(Child& fw, Child& drive, const std::string& tag, double q_rad) {
+    ASSERT_NO_FATAL_FAILURE(expect_joint_reports(q_rad));
     kill(fw.pid, SIGTERM);
     EXPECT_EQ(wait_exit(fw), 0) << slurp(dir_ + "/" + tag + "-fw.log");
     kill(drive.pid, SIGTERM);
@@ -442,7 +463,7 @@ TEST_F(JointFwProcesses, TerminalCommandsMoveAndStopARunningJoint) {
   const nlohmann::json j = nlohmann::json::parse(js.out, nullptr, false);
   ASSERT_TRUE(j.is_array()) << js.out;
   EXPECT_EQ(j[0]["state"], "Quick stop active");
-  EXPECT_NEAR(j[0]["q_rad"].get<double>(), -0.1, 1e-3);
+  ASSERT_NO_FATAL_FAILURE(expect_joint_reports(-0.1));
   const auto bad = dservo::test::run_command_split(dservo + "move" + on + " --to 0.1,0.2");
   EXPECT_EQ(bad.status, 2);
   EXPECT_NE(bad.err.find("--to has 2 targets for 1 joints"), std::string::npos) << bad.err;
@@ -451,6 +472,35 @@ TEST_F(JointFwProcesses, TerminalCommandsMoveAndStopARunningJoint) {
   const auto none = dservo::test::run_command_split(dservo + "status --bus loopback:nobody-" + name_ + " --joints 1 --timeout-s 0.5");
   EXPECT_EQ(none.status, 1);
   EXPECT_FALSE(none.err.empty());
+}
+
+// A joint lost mid-move: its controller is killed while `dservo move` waits for it. The
+// supervisor's heartbeat consumer (300 SYNC periods by default; 150 here, the joint's
+// heartbeat every 100) names the joint and
+// the command exits 3, where it would otherwise wait out its 20 s timeout.
+TEST_F(JointFwProcesses, TerminalMoveSaysWhichJointWasLostAndExitsThree) {
+  Commanded c = start_commanded("lost");
+  const auto st = dservo::test::run_command_split(std::string(DSERVO_EXE) + " status --bus " + bus() + " --joints 1 --timeout-s 20");
+  ASSERT_EQ(st.status, 0) << st.out << st.err;
+  Child mv = spawn({DSERVO_EXE, "move", "--bus", bus(), "--joints", "1", "--timeout-s", "20", "--joint-heartbeat-timeout",
+                    "150", "--to", "0.3", "--duration-s", "3"},
+                   dir_ + "/lost-move.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // enabled, and moving
+  kill(c.fw.pid, SIGKILL);
+  wait_exit(c.fw);
+  const auto t0 = std::chrono::steady_clock::now();
+  const int rc = wait_exit(mv);
+  const double waited_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const std::string out = slurp(dir_ + "/lost-move.log");
+  EXPECT_EQ(rc, 3) << out;
+  EXPECT_TRUE(std::regex_search(out, std::regex("dservo move: joint 1 lost: no heartbeat from its controller for 15[1-9] SYNC periods")))
+      << out;
+  EXPECT_NE(out.find(", lost: no heartbeat for"), std::string::npos) << out;  // in the status it prints
+  EXPECT_EQ(out.find("within 20 s"), std::string::npos) << out;
+  std::printf("dservo move ended %.3f s after the firmware was killed\n", waited_s);
+  EXPECT_LT(waited_s, 10.0) << "the loss, not the timeout, ended the command";
+  kill(c.drive.pid, SIGTERM);
+  wait_exit(c.drive);
 }
 
 // dservo sdo against a running commanded joint (its controller's SDO server at run time): the
@@ -515,24 +565,16 @@ TEST_F(JointFwProcesses, TerminalStreamFollowsAFileAndTheJointMovesInPpAfterIt) 
   const auto st = dservo::test::run_command_split(dservo + "stream " + file + on);
   EXPECT_EQ(st.status, 0) << st.out << st.err;
   EXPECT_NE(st.out.find("stream: 151 knots per joint every 4 ms"), std::string::npos) << st.out;
-  // The joint holds the stream's last knot, 0.5 rad: within the 1 mrad position window of it.
-  // It is read until it is (at most 20 reads, 50 ms apart): on a loaded machine a single read
-  // once found the joint still 1.1 mrad past it (46 missed deadlines in that run, a CI release
-  // stage with another test beside it).
-  nlohmann::json j;
-  for (int read = 0; read < 20; ++read) {
-    const auto js = dservo::test::run_command_split(dservo + "status" + on + " --json");
-    ASSERT_EQ(js.status, 0) << js.err;
-    j = nlohmann::json::parse(js.out, nullptr, false);
-    ASSERT_TRUE(j.is_array()) << js.out;
-    if (std::fabs(j[0]["q_rad"].get<double>() - 0.5) <= 1e-3) break;
-    std::printf("status read %d: q = %.6f rad, not yet within 1 mrad of 0.5\n", read + 1, j[0]["q_rad"].get<double>());
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
+  // The joint holds the stream's last knot, 0.5 rad: within the 1 mrad position window of it
+  // (a single read once found it 1.1 mrad past, in a CI run with 46 missed deadlines).
+  ASSERT_NO_FATAL_FAILURE(expect_joint_reports(0.5));
+  const auto js = dservo::test::run_command_split(dservo + "status" + on + " --json");
+  ASSERT_EQ(js.status, 0) << js.err;
+  const nlohmann::json j = nlohmann::json::parse(js.out, nullptr, false);
+  ASSERT_TRUE(j.is_array()) << js.out;
   EXPECT_EQ(j[0]["state"], "Operation enabled");
   EXPECT_EQ(j[0]["mode"], 8);  // CSP
   EXPECT_FALSE(j[0]["link_stop"].get<bool>());
-  EXPECT_NEAR(j[0]["q_rad"].get<double>(), 0.5, 1e-3);
   // Halt and release, then a PP move (the mode changes back after the stream).
   const auto h = dservo::test::run_command_split(dservo + "halt" + on);
   EXPECT_EQ(h.status, 0) << h.out << h.err;

@@ -45,6 +45,7 @@ struct CommandedRig {
   uint32_t hb_every = 50;  // supervisor heartbeat period in cycles (0: none)
   std::vector<dp::sdo::Message> sdo_answers;  // the controller's SDO answers, in order
   bool position_reported = false;             // a TPDO2 in the last step
+  std::vector<dp::Frame> system_log;          // every system-bus frame the controller sent
 
   explicit CommandedRig(const JointConfig& c = commanded_config()) : rig(c) {
     sys::e2e_expect_counter_zero(status_rx);
@@ -72,6 +73,7 @@ struct CommandedRig {
     position_reported = false;
     for (std::size_t i = 0; i < rig.out.system_count; ++i) {
       const dp::Frame& f = rig.out.system_frames[i];
+      system_log.push_back(f);
       dp::sdo::Message m;
       if (dp::sdo::decode_response(kNode, f, m) == dp::sdo::DecodeStatus::kOk) sdo_answers.push_back(m);
       if (f.id == sys::system_cob_id(sys::kCobPosition, kNode)) position_reported = true;
@@ -261,6 +263,70 @@ TEST(CommandedJoint, FaultResetByControlwordRestartsFromWhereTheJointIs) {
   EXPECT_LT(worst_dv, 0.1);
   EXPECT_NEAR(r.q_rad(), q_reset, 1e-3);
   EXPECT_EQ(r.rig.joint.counters().fault_resets, 1u);
+}
+
+// With a system bus apart from the drive bus (dservo-fw --system-bus), the controller's own
+// EMCY and heartbeat also go out on it, in its own slot in TPDO2's place, so that a supervisor
+// there hears them; on one bus (the default) they are on the drive bus only, never twice.
+TEST(CommandedJoint, WithASystemBusApartItsEmcyAndHeartbeatGoThereInItsOwnSlot) {
+  for (const bool apart : {false, true}) {
+    SCOPED_TRACE(apart ? "system bus apart" : "one bus");
+    JointConfig c = commanded_config();
+    c.command.slot_period = 2;  // an own slot every second SYNC
+    c.command.events_on_system_bus = apart;
+    CommandedRig r(c);
+    r.enabled_and_moving_to(0.3, 600);
+    r.run(800);
+    r.rig.drive.fault_present = true;  // the drive faults: the joint latches it, EMCY
+    r.run(50);
+    ASSERT_EQ(r.rig.joint.phase(), Phase::kFault);
+    int heartbeats = 0, emcys = 0, drive_fault_emcys = 0, statuses = 0, positions = 0;
+    for (const dp::Frame& f : r.system_log) {
+      dp::nmt::Heartbeat h;
+      uint8_t node = 0;
+      dp::emcy::Emergency e;
+      if (dp::nmt::decode_heartbeat(f, h)) {
+        EXPECT_EQ(h.node_id, kNode);
+        ++heartbeats;
+      } else if (dp::emcy::decode_emcy(f, node, e)) {
+        EXPECT_EQ(node, kNode);
+        ++emcys;
+        if (dp::emcy::controller_fault_kind(e) == static_cast<uint8_t>(FaultKind::kDriveFault)) ++drive_fault_emcys;
+      } else if (f.id == sys::system_cob_id(sys::kCobStatus, kNode)) {
+        ++statuses;
+      } else if (f.id == sys::system_cob_id(sys::kCobPosition, kNode)) {
+        ++positions;
+      }
+    }
+    // Every own slot carries TPDO1 and one more frame: TPDO2, or an event in its place.
+    EXPECT_GT(statuses, 400);
+    EXPECT_EQ(positions + heartbeats + emcys, statuses);
+    // Drive-bus frames of the controller, as before: EMCY and heartbeat there in both cases.
+    int drive_bus_heartbeats = 0;
+    for (const dp::Frame& f : r.rig.sent) {
+      dp::nmt::Heartbeat h;
+      if (dp::nmt::decode_heartbeat(f, h) && h.node_id == r.rig.joint.config().controller_node_id) {
+        ++drive_bus_heartbeats;
+      }
+    }
+    EXPECT_GE(drive_bus_heartbeats, 8);  // every 100 ms of about 0.9 s
+    const auto& k = r.rig.joint.command_port().counters();
+    if (apart) {
+      // The heartbeats of the run (a newer one replaces one still waiting) and the fault's EMCY.
+      EXPECT_GE(heartbeats, drive_bus_heartbeats - 1);
+      EXPECT_LE(heartbeats, drive_bus_heartbeats + 1);  // the boot-up: a heartbeat frame as well
+      EXPECT_EQ(drive_fault_emcys, 1);
+      EXPECT_EQ(k.events_sent, static_cast<uint32_t>(heartbeats + emcys));
+      EXPECT_EQ(k.events_dropped, 0u);
+    } else {
+      EXPECT_EQ(heartbeats, 0);
+      EXPECT_EQ(emcys, 0);
+      EXPECT_EQ(k.events_sent, 0u);
+    }
+    std::printf("%s: system bus heartbeats %d, EMCY %d (drive fault %d), TPDO1 %d, TPDO2 %d; drive bus heartbeats %d\n",
+                apart ? "apart" : "one bus", heartbeats, emcys, drive_fault_emcys, statuses, positions,
+                drive_bus_heartbeats);
+  }
 }
 
 // The controller's own SDO server (0x600 + node in, 0x580 + node out), answered from the object

@@ -355,4 +355,59 @@ TEST(SupervisorCore, NamesTheFaultAJointsEmcyCarries) {
   }
 }
 
+// The joints' heartbeats (and boot-ups): counted per joint with the NMT state of the last and
+// the SYNC it came at; another node's, or a frame that is not a heartbeat, changes nothing.
+TEST(SupervisorCore, KeepsEachJointsHeartbeatAndItsNmtState) {
+  SupervisorCore core({1, 3});
+  dp::Frame f;
+  ASSERT_TRUE(dp::nmt::encode_boot_up(0x43, f));
+  core.receive(f);
+  EXPECT_EQ(core.joints()[1].heartbeats, 1u);
+  EXPECT_STREQ(dservo::supervisor::nmt_state_name(core.joints()[1].nmt_state), "Initialising");
+  for (uint8_t c = 1; c <= 5; ++c) core.at_sync(c);
+  ASSERT_TRUE(dp::nmt::encode_heartbeat(0x43, dp::nmt::NodeState::kOperational, f));
+  core.receive(f);
+  ASSERT_TRUE(dp::nmt::encode_heartbeat(0x42, dp::nmt::NodeState::kStopped, f));  // not supervised
+  core.receive(f);
+  f.id = 0x741;
+  f.len = 2;  // not a heartbeat (DLC 1)
+  core.receive(f);
+  EXPECT_EQ(core.joints()[0].heartbeats, 0u);
+  EXPECT_EQ(core.joints()[1].heartbeats, 2u);
+  EXPECT_EQ(core.joints()[1].nmt_state, dp::nmt::NodeState::kOperational);
+  EXPECT_EQ(core.joints()[1].heartbeat_cycle, core.cycle());
+  EXPECT_EQ(core.cycle(), 4u);
+  EXPECT_FALSE(core.joints()[1].lost);
+  EXPECT_STREQ(dservo::supervisor::nmt_state_name(dp::nmt::NodeState::kPreOperational), "Pre-operational");
+}
+
+// A joint whose heartbeat stops is lost after the timeout in SYNC periods (a SYNC the
+// supervisor missed counts: the counter's step), and found again by its next heartbeat; a
+// joint never heard is not lost (it may not produce heartbeats).
+TEST(SupervisorCore, AJointSilentBeyondTheHeartbeatTimeoutIsLost) {
+  SupervisorCore core({1, 2});
+  core.set_joint_heartbeat_timeout(50);
+  dp::Frame hb;
+  ASSERT_TRUE(dp::nmt::encode_heartbeat(0x41, dp::nmt::NodeState::kOperational, hb));
+  uint8_t c = 1;
+  core.at_sync(c);
+  core.receive(hb);
+  for (int i = 0; i < 50; ++i) core.at_sync(c = static_cast<uint8_t>(c % 240 + 1));
+  EXPECT_EQ(core.first_lost(), nullptr) << "50 periods silent: not yet";
+  core.at_sync(c = static_cast<uint8_t>(c % 240 + 1));
+  ASSERT_NE(core.first_lost(), nullptr);
+  EXPECT_EQ(core.first_lost()->joint, 1);
+  EXPECT_EQ(core.first_lost()->silent_periods, 51u);
+  EXPECT_FALSE(core.joints()[1].lost) << "joint 2 never sent a heartbeat";
+  EXPECT_NE(dservo::supervisor::describe(core.joints()[0]).find("lost"), std::string::npos)
+      << "a joint with no status yet is described as such";
+  core.receive(hb);
+  core.at_sync(c = static_cast<uint8_t>(c % 240 + 1));
+  EXPECT_EQ(core.first_lost(), nullptr) << "heard again";
+  // Skipped SYNCs count by the counter: 60 periods in one step, after the one since it was heard.
+  core.at_sync(c = static_cast<uint8_t>((c + 59) % 240 + 1));
+  ASSERT_NE(core.first_lost(), nullptr);
+  EXPECT_EQ(core.first_lost()->silent_periods, 61u);
+}
+
 }  // namespace

@@ -50,6 +50,7 @@ struct Common {
   std::string bus, sync_bus;
   std::vector<int> joints{1, 2, 3};
   double timeout_s = 10;
+  uint32_t joint_heartbeat_timeout = 300;  // SYNC periods
 };
 
 void add_common(CLI::App* c, Common& o) {
@@ -58,6 +59,9 @@ void add_common(CLI::App* c, Common& o) {
                 "the drive bus, where the SYNC is, when the joints take their supervisor on a second bus (dservo-fw --system-bus)");
   c->add_option("--joints", o.joints, "the joints to command (1..6)")->delimiter(',')->check(CLI::Range(1, 6));
   c->add_option("--timeout-s", o.timeout_s, "give up after this long")->check(CLI::Range(0.1, 3600.0));
+  c->add_option("--joint-heartbeat-timeout", o.joint_heartbeat_timeout,
+                "SYNC periods a joint's heartbeat may be silent, once heard, before it is lost (0: never)")
+      ->check(CLI::Range(0, 60000));
 }
 
 // One session on the bus: SYNC steps the core, everything else feeds it. With a second bus
@@ -66,12 +70,18 @@ void add_common(CLI::App* c, Common& o) {
 // system bus.
 class Session {
  public:
-  Session(const Common& o, std::unique_ptr<hal::CanBus> bus, std::unique_ptr<hal::CanBus> sync_bus)
-      : core_(o.joints), bus_(std::move(bus)), sync_bus_(std::move(sync_bus)) {
+  Session(const char* cmd, const Common& o, std::unique_ptr<hal::CanBus> bus, std::unique_ptr<hal::CanBus> sync_bus)
+      : cmd_(cmd), core_(o.joints), bus_(std::move(bus)), sync_bus_(std::move(sync_bus)) {
+    core_.set_joint_heartbeat_timeout(o.joint_heartbeat_timeout);
     deadline_ = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.timeout_s));
   }
   SupervisorCore& core() { return core_; }
-  // Runs until `done` says so (true) or the deadline passes (false).
+  // A joint was lost (its heartbeat silent beyond the timeout): run_until stopped on it and said
+  // so; the command's own "within the timeout" message would be wrong then.
+  bool lost() const { return lost_; }
+  bool timed_out() const { return !lost_; }
+  // Runs until `done` says so (true), a joint is lost (false, said on stderr) or the deadline
+  // passes (false).
   template <class Done>
   bool run_until(Done done) {
     hal::CanBus& waits_on = sync_bus_ ? *sync_bus_ : *bus_;
@@ -85,6 +95,14 @@ class Session {
       dp::sync::Sync s;
       if (f.id == dp::kSyncCobId && dp::sync::decode_sync(f, s) && s.has_counter) {
         for (const dp::Frame& out : core_.at_sync(s.counter)) send(out);
+        if (const supervisor::JointView* v = core_.first_lost()) {
+          lost_ = true;
+          std::fprintf(stderr,
+                       "dservo %s: joint %d lost: no heartbeat from its controller for %llu SYNC periods "
+                       "(the joints stop and hold on their own once this session's heartbeat ends)\n",
+                       cmd_, v->joint, static_cast<unsigned long long>(v->silent_periods));
+          return false;
+        }
         if (done()) return true;
         continue;
       }
@@ -115,6 +133,8 @@ class Session {
     hal::CanFrame h;
     if (!buslink::to_hal(f, h) || bus_->send(h, hal::Timeout::from_ms(5)) != hal::Status::ok) ++send_failures_;
   }
+  const char* cmd_;
+  bool lost_ = false;
   SupervisorCore core_;
   std::unique_ptr<hal::CanBus> bus_, sync_bus_;
   Clock::time_point deadline_;
@@ -141,8 +161,9 @@ std::unique_ptr<Session> open_session(const char* cmd, const Common& o) {
     sr.bus->set_filters(ft);
     sync_bus = std::move(sr.bus);
   }
-  auto s = std::make_unique<Session>(o, std::move(r.bus), std::move(sync_bus));
+  auto s = std::make_unique<Session>(cmd, o, std::move(r.bus), std::move(sync_bus));
   if (!s->await_status()) {
+    if (s->lost()) return nullptr;
     std::fprintf(stderr, "dservo %s: no status from every joint of --joints within %g s on %s (is the firmware commanded: a `command` section in its configuration, and a SYNC producer on the bus?)\n",
                  cmd, o.timeout_s, o.bus.c_str());
     for (const auto& v : s->core().joints()) std::fprintf(stderr, "  %s\n", supervisor::describe(v).c_str());
@@ -174,7 +195,10 @@ int status_cmd(const Common& o, bool json) {
                    {"target_reached", v.bit(c402::sw::kTargetReached)},
                    {"link_stop", v.bit(c402::sw::kLinkStop)},
                    {"q_rad", v.position_rad},
-                   {"following_error_rad", v.following_error_rad()}});
+                   {"following_error_rad", v.following_error_rad()},
+                   {"heartbeats", v.heartbeats},
+                   {"nmt_state", v.heartbeats > 0 ? nlohmann::json(supervisor::nmt_state_name(v.nmt_state))
+                                                  : nlohmann::json(nullptr)}});
     }
     std::printf("%s\n", j.dump(2).c_str());
   } else {
@@ -195,7 +219,7 @@ int move_cmd(const Common& o, const std::vector<double>& to, double duration_s) 
   if (!core.all_in(c402::State::kOperationEnabled)) {
     core.enable(1);
     if (!s->run_until([&] { return core.queue_empty() && core.all_in(c402::State::kOperationEnabled); })) {
-      std::fprintf(stderr, "dservo move: the joints did not reach Operation enabled within %g s\n", o.timeout_s);
+      if (s->timed_out()) std::fprintf(stderr, "dservo move: the joints did not reach Operation enabled within %g s\n", o.timeout_s);
       print_status(core);
       return 3;
     }
@@ -221,7 +245,7 @@ int move_cmd(const Common& o, const std::vector<double>& to, double duration_s) 
     if (trouble(v)) return 3;
   }
   if (!ok) {
-    std::fprintf(stderr, "dservo move: not every joint reported target reached within %g s\n", o.timeout_s);
+    if (s->timed_out()) std::fprintf(stderr, "dservo move: not every joint reported target reached within %g s\n", o.timeout_s);
     return 3;
   }
   return 0;
@@ -235,7 +259,7 @@ int stop_cmd(const Common& o) {
   const bool ok = s->run_until([&] { return core.queue_empty() && core.all_in(c402::State::kQuickStopActive); });
   print_status(core);
   if (!ok) {
-    std::fprintf(stderr, "dservo stop: not every joint reached Quick stop active within %g s\n", o.timeout_s);
+    if (s->timed_out()) std::fprintf(stderr, "dservo stop: not every joint reached Quick stop active within %g s\n", o.timeout_s);
     return 3;
   }
   return 0;
@@ -247,7 +271,7 @@ bool ensure_enabled(Session& s, const Common& o, const char* cmd, int8_t mode) {
   if (core.all_in(c402::State::kOperationEnabled)) return true;
   core.enable(mode);
   if (s.run_until([&] { return core.queue_empty() && core.all_in(c402::State::kOperationEnabled); })) return true;
-  std::fprintf(stderr, "dservo %s: the joints did not reach Operation enabled within %g s\n", cmd, o.timeout_s);
+  if (s.timed_out()) std::fprintf(stderr, "dservo %s: the joints did not reach Operation enabled within %g s\n", cmd, o.timeout_s);
   print_status(core);
   return false;
 }
@@ -352,7 +376,7 @@ int stream_cmd(const Common& o, const StreamOptions& so) {
     if (trouble(v)) return 3;
   }
   if (!ok) {
-    std::fprintf(stderr, "dservo stream: not every joint was at rest after the stream within %g s\n", o.timeout_s);
+    if (s->timed_out()) std::fprintf(stderr, "dservo stream: not every joint was at rest after the stream within %g s\n", o.timeout_s);
     return 3;
   }
   return 0;
@@ -371,7 +395,7 @@ int halt_cmd(const Common& o, bool release) {
   });
   print_status(core);
   if (!ok) {
-    std::fprintf(stderr, "dservo halt: not every joint came to rest within %g s\n", o.timeout_s);
+    if (s->timed_out()) std::fprintf(stderr, "dservo halt: not every joint came to rest within %g s\n", o.timeout_s);
     return 3;
   }
   return 0;
@@ -401,7 +425,7 @@ int reset_cmd(const Common& o) {
   const bool ok = s->run_until([&] { return core.queue_empty() && core.syncs() > queued_at + 30 && no_fault(); });
   print_status(core);
   if (!ok) {
-    std::fprintf(stderr, "dservo reset: a joint is still in Fault after %g s (is its cause gone?)\n", o.timeout_s);
+    if (s->timed_out()) std::fprintf(stderr, "dservo reset: a joint is still in Fault after %g s (is its cause gone?)\n", o.timeout_s);
     return 3;
   }
   return 0;
@@ -490,7 +514,7 @@ int sdo_cmd(const Common& o, const SdoOptions& so) {
     const bool answered = s->run_until([&] { return core.joints()[k].sdo_answers > before[k]; });
     const std::string name = entry != nullptr ? fmt::format(" ({})", entry->name) : "";
     if (!answered) {
-      std::fprintf(stderr, "dservo sdo: joint %d: no answer to 0x%04X:%u within %g s\n", joint, index, sub, o.timeout_s);
+      if (s->timed_out()) std::fprintf(stderr, "dservo sdo: joint %d: no answer to 0x%04X:%u within %g s\n", joint, index, sub, o.timeout_s);
       return 1;
     }
     const dp::sdo::Message& a = core.joints()[k].last_sdo;

@@ -179,6 +179,8 @@ int main(int argc, char** argv) {
   if (!o.system_bus.empty() && !cfg.joint.commanded) {
     return usage("--system-bus: " + o.config + " has no `command` section (only a commanded joint has a supervisor)");
   }
+  // With its own bus the supervisor hears the controller's EMCY and heartbeat there too.
+  cfg.joint.command.events_on_system_bus = !o.system_bus.empty();
   hal::OpenResult bus = hal::open_bus(o.bus);
   if (!bus) {
     std::fprintf(stderr, "dservo-fw: %s\n", bus.error.c_str());

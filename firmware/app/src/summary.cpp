@@ -206,7 +206,8 @@ std::string summary_json(const FwSummary& s) {
                     {"sdo", {{"requests", k.sdo_requests},
                              {"aborts", k.sdo_aborts},
                              {"writes", k.sdo_writes},
-                             {"answers_replaced", k.sdo_answers_replaced}}}};
+                             {"answers_replaced", k.sdo_answers_replaced}}},
+                    {"events", {{"sent", k.events_sent}, {"dropped", k.events_dropped}}}};
   }
   j["stops"] = stops;
   j["stops_dropped"] = s.stops_dropped;

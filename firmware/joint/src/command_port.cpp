@@ -124,6 +124,40 @@ void CommandPort::receive_sdo(const proto::Frame& f, proto::nmt::NodeState nmt) 
   sdo_pending_ = true;
 }
 
+void CommandPort::queue_event(const proto::Frame& f) {
+  if (!cfg_.events_on_system_bus) return;
+  const auto is_heartbeat = [](const proto::Frame& g) {
+    proto::nmt::Heartbeat h;
+    return proto::nmt::decode_heartbeat(g, h);
+  };
+  const bool heartbeat = is_heartbeat(f);
+  const bool queued_heartbeat = event_count_ > 0 && is_heartbeat(events_[event_count_ - 1]);
+  if (heartbeat && queued_heartbeat) {
+    events_[event_count_ - 1] = f;  // the newest NMT state
+    return;
+  }
+  if (heartbeat) {
+    if (event_count_ == kMaxEvents) {  // EMCYs only: the heartbeat waits for the next one
+      counters_.events_dropped = proto::sat_add(counters_.events_dropped, 1);
+      return;
+    }
+    events_[event_count_++] = f;
+    return;
+  }
+  // An EMCY: before a waiting heartbeat; with the queue full, the oldest EMCY goes.
+  const proto::Frame hb = queued_heartbeat ? events_[event_count_ - 1] : proto::Frame{};
+  std::size_t emcys = queued_heartbeat ? event_count_ - 1 : event_count_;
+  const std::size_t room = queued_heartbeat ? kMaxEvents - 1 : kMaxEvents;
+  if (emcys == room) {
+    for (std::size_t i = 1; i < emcys; ++i) events_[i - 1] = events_[i];
+    --emcys;
+    counters_.events_dropped = proto::sat_add(counters_.events_dropped, 1);
+  }
+  events_[emcys++] = f;
+  event_count_ = emcys;
+  if (queued_heartbeat) events_[event_count_++] = hb;
+}
+
 void CommandPort::restart() {
   // NMT Start: every system-bus PDO stream of the node begins again at counter 0.
   sys::e2e_expect_counter_zero(cmd_rx_);
@@ -410,6 +444,13 @@ void CommandPort::emit_status(uint8_t now, const JointSituation& js, PortOutputs
   if (sdo_pending_) {  // the SDO answer in TPDO2's place
     out.frames[out.count++] = sdo_answer_;
     sdo_pending_ = false;
+    return;
+  }
+  if (event_count_ > 0) {  // else the controller's EMCY or heartbeat in TPDO2's place
+    out.frames[out.count++] = events_[0];
+    for (std::size_t i = 1; i < event_count_; ++i) events_[i - 1] = events_[i];
+    --event_count_;
+    counters_.events_sent = proto::sat_add(counters_.events_sent, 1);
     return;
   }
   sys::PositionReport p;

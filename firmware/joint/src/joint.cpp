@@ -52,6 +52,12 @@ void Joint<S>::emit(StepOutputs& out, const Frame& f) {
 }
 
 template <class S>
+void Joint<S>::announce(StepOutputs& out, const Frame& f) {
+  emit(out, f);
+  if (cfg_.commanded) port_.queue_event(f);
+}
+
+template <class S>
 void Joint<S>::emit_emcy(StepOutputs& out, uint16_t code, FaultKind k, uint16_t detail) {
   if (!nmt::emcy_allowed(nmt_.state)) return;
   emcy::Emergency e;
@@ -61,7 +67,7 @@ void Joint<S>::emit_emcy(StepOutputs& out, uint16_t code, FaultKind k, uint16_t 
   // refused SDO index, or the last E2E status).
   emcy::set_controller_fault(e, static_cast<uint8_t>(k), detail);
   Frame f;
-  if (emcy::encode_emcy(cfg_.controller_node_id, e, f)) emit(out, f);
+  if (emcy::encode_emcy(cfg_.controller_node_id, e, f)) announce(out, f);
 }
 
 template <class S>
@@ -204,7 +210,7 @@ void Joint<S>::start(StepOutputs& out) {
   if (!ok_) return;
   nmt::node_boot(nmt_);
   Frame f;
-  if (nmt::encode_boot_up(cfg_.controller_node_id, f)) emit(out, f);
+  if (nmt::encode_boot_up(cfg_.controller_node_id, f)) announce(out, f);
   counters_.boot_ups = sat_add(counters_.boot_ups, 1);
   hb_ = nmt::HeartbeatProducerState{};
   supervisor_.reset_heartbeat();
@@ -254,7 +260,7 @@ void Joint<S>::apply_nmt(nmt::Command c, StepOutputs& out, uint32_t cycle) {
       fault_ = FaultKind::kNone;
     }
     Frame f;
-    if (ev.send_boot_up && nmt::encode_boot_up(cfg_.controller_node_id, f)) emit(out, f);
+    if (ev.send_boot_up && nmt::encode_boot_up(cfg_.controller_node_id, f)) announce(out, f);
     counters_.boot_ups = sat_add(counters_.boot_ups, 1);
     hb_ = nmt::HeartbeatProducerState{};
     supervisor_.reset_heartbeat();
@@ -567,7 +573,7 @@ void Joint<S>::emit_cycle(uint32_t cycle, StepOutputs& out) {
     const nmt::HeartbeatProducerConfig hc{cfg_.heartbeat_period_ms};
     if (nmt::heartbeat_producer_due(hc, hb_, now_us(cycle))) {
       Frame f;
-      if (nmt::encode_heartbeat(cfg_.controller_node_id, nmt_.state, f)) emit(out, f);
+      if (nmt::encode_heartbeat(cfg_.controller_node_id, nmt_.state, f)) announce(out, f);
     }
   }
   // One command per SYNC: a step that took no new SYNC (the shutdown step; a real-time tick

@@ -81,6 +81,15 @@ void SupervisorCore::receive(const dp::Frame& f) {
       }
       return;
     }
+    dp::nmt::Heartbeat h;
+    if (dp::nmt::decode_heartbeat(f, h) && h.node_id == n.id) {
+      ++v.heartbeats;
+      v.nmt_state = h.state;
+      v.heartbeat_cycle = cycle_;
+      v.silent_periods = 0;
+      v.lost = false;
+      return;
+    }
     if (f.id == dp::cob_id(dp::FunctionCode::kEmcy, n.id)) {
       uint8_t node = 0;
       dp::emcy::Emergency e;
@@ -102,10 +111,22 @@ bool SupervisorCore::sdo(int joint, const dp::sdo::Message& request) {
   return true;
 }
 
+const JointView* SupervisorCore::first_lost() const {
+  for (const JointView& v : views_) {
+    if (v.lost) return &v;
+  }
+  return nullptr;
+}
+
 std::vector<dp::Frame> SupervisorCore::at_sync(uint8_t counter) {
   if (syncs_ > 0) cycle_ += sys::sync_forward(sync_, counter, dp::sync::kMaxOverflow);
   ++syncs_;
   sync_ = counter;
+  for (JointView& v : views_) {
+    if (v.heartbeats == 0) continue;
+    v.silent_periods = cycle_ - v.heartbeat_cycle;
+    if (joint_hb_timeout_ > 0 && v.silent_periods > joint_hb_timeout_) v.lost = true;
+  }
   std::vector<dp::Frame> out;
   if (syncs_ % hb_period_ == 1 || hb_period_ == 1) {
     dp::Frame h;
@@ -344,6 +365,20 @@ const char* state_name(c402::State s) {
   return "?";
 }
 
+const char* nmt_state_name(dp::nmt::NodeState s) {
+  switch (s) {
+    case dp::nmt::NodeState::kInitialising:
+      return "Initialising";
+    case dp::nmt::NodeState::kStopped:
+      return "Stopped";
+    case dp::nmt::NodeState::kOperational:
+      return "Operational";
+    case dp::nmt::NodeState::kPreOperational:
+      return "Pre-operational";
+  }
+  return "?";
+}
+
 std::string emcy_cause(const dp::emcy::Emergency& e) {
   if (e.error_code == dp::emcy::code::kNoError) return "";
   const uint8_t kind = dp::emcy::controller_fault_kind(e);
@@ -359,8 +394,16 @@ std::string emcy_cause(const dp::emcy::Emergency& e) {
   return buf;
 }
 
+static std::string lost_suffix(const JointView& v) {
+  if (!v.lost) return "";
+  char buf[80];
+  std::snprintf(buf, sizeof buf, ", lost: no heartbeat for %llu SYNC periods",
+                static_cast<unsigned long long>(v.silent_periods));
+  return buf;
+}
+
 std::string describe(const JointView& v) {
-  if (!v.seen) return "joint " + std::to_string(v.joint) + ": no status received";
+  if (!v.seen) return "joint " + std::to_string(v.joint) + ": no status received" + lost_suffix(v);
   const char* mode = v.status.mode_display == 1 ? "PP" : v.status.mode_display == 8 ? "CSP" : "no mode";
   std::string flags;
   const auto flag = [&](uint16_t m, const char* name) {
@@ -375,7 +418,7 @@ std::string describe(const JointView& v) {
   std::snprintf(buf, sizeof buf, "joint %d: %s, %s%s, q = %.6f rad, e = %.6f rad, statusword 0x%04X", v.joint,
                 state_name(v.state()), mode, flags.c_str(), v.position_rad, v.following_error_rad(),
                 v.status.statusword);
-  return buf + emcy_cause(v.last_emcy);
+  return buf + emcy_cause(v.last_emcy) + lost_suffix(v);
 }
 
 }  // namespace dservo::supervisor

@@ -64,6 +64,10 @@ struct CommandPortConfig {
   double stop_jerk_rad_s3 = 500.0;      // 0x210A
   double following_error_window_rad = 0.01;  // 0x6065
   double position_window_rad = 0.001;   // 0x6067 (target reached)
+  // The controller's own EMCY and heartbeat go out on the system bus as well, in its own slot
+  // (queue_event): set where the system bus is a bus apart from the drive bus (dservo-fw
+  // --system-bus), so that a supervisor there hears them. On one bus they are on it already.
+  bool events_on_system_bus = false;
 };
 
 // What the joint tells the port at each SYNC (its own view; the port keeps no copy of it).
@@ -111,6 +115,8 @@ struct CommandPortCounters {
   uint32_t sdo_aborts = 0;          // ... of them answered with an abort
   uint32_t sdo_writes = 0;          // ... of them that changed an object
   uint32_t sdo_answers_replaced = 0;  // answers not sent yet when the next request came
+  uint32_t events_sent = 0;         // the controller's EMCY and heartbeats sent in its own slot
+  uint32_t events_dropped = 0;      // ... dropped, the queue full (the oldest EMCY goes)
 };
 
 inline constexpr std::size_t kMaxPortFrames = 2;
@@ -132,6 +138,11 @@ class CommandPort {
   // where CiA 301 allows SDO): answered now, the answer sent in the next own slot. A second
   // request before that replaces the first answer (an SDO client waits for each; counted).
   void receive_sdo(const proto::Frame& f, proto::nmt::NodeState nmt);
+  // The controller's own EMCY or heartbeat, for the system bus (events_on_system_bus; else
+  // ignored): it goes out in an own slot in TPDO2's place, after a pending SDO answer, EMCY
+  // before heartbeat, oldest first. A heartbeat replaces one still waiting (only the newest
+  // NMT state counts); an EMCY with the queue full pushes out the oldest EMCY (counted).
+  void queue_event(const proto::Frame& f);
   // The SYNC with counter `now` (1..overflow) at cycle `cycle`: decide what the loop does.
   CommandIntent at_sync(uint32_t cycle, uint8_t now, const JointSituation& js, PortOutputs& out);
 
@@ -197,6 +208,9 @@ class CommandPort {
   uint32_t cycle_ = 0;
   uint8_t accepted_id_ = 0;
   CommandPortCounters counters_{};
+  static constexpr std::size_t kMaxEvents = 4;
+  proto::Frame events_[kMaxEvents]{};  // EMCYs oldest first, then at most one heartbeat
+  std::size_t event_count_ = 0;
   proto::controller_od::Store od_{};
   proto::Frame sdo_answer_{};
   bool sdo_pending_ = false;  // an answer waits for the own slot

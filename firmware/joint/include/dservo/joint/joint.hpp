@@ -201,6 +201,9 @@ class Joint {
   void apply_nmt(proto::nmt::Command c, StepOutputs& out, uint32_t cycle);
   void quiesce_drive(StepOutputs& out);
   void emit(StepOutputs& out, const proto::Frame& f);
+  // A frame of the controller's own NMT and EMCY services (boot-up, heartbeat, EMCY): on the
+  // drive bus, and for a commanded joint with a system bus apart also there in its own slot.
+  void announce(StepOutputs& out, const proto::Frame& f);
   void emit_emcy(StepOutputs& out, uint16_t code, FaultKind k, uint16_t detail);
   uint32_t now_us(uint32_t cycle) const {
     return static_cast<uint32_t>(static_cast<uint64_t>(cycle) * period_us_);

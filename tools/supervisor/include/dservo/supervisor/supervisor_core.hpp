@@ -43,6 +43,11 @@ struct JointView {
   uint64_t status_sync = 0;         // SYNCs seen when the last TPDO1 came
   uint32_t emcy = 0;                // EMCY frames of the joint controller
   dp::emcy::Emergency last_emcy{};  // the last one (code 0x0000: its error was reset)
+  uint32_t heartbeats = 0;          // heartbeats (and boot-ups) of the joint controller
+  dp::nmt::NodeState nmt_state = dp::nmt::NodeState::kInitialising;  // the last one's state
+  uint64_t heartbeat_cycle = 0;     // the supervisor's cycle() when the last one came
+  uint64_t silent_periods = 0;      // SYNC periods since it came (as of the last SYNC)
+  bool lost = false;                // heard, then silent beyond the joint heartbeat timeout
   uint32_t sdo_answers = 0;         // SDO answers of the joint controller's server
   dp::sdo::Message last_sdo{};      // the last one (an upload or download response, or an abort)
 
@@ -119,6 +124,12 @@ class SupervisorCore {
   // joint answers in its next own slot, into its view (sdo_answers, last_sdo). False: the joint
   // is not supervised or the request cannot be encoded.
   bool sdo(int joint, const dp::sdo::Message& request);
+  // The heartbeat consumer of the joints (CiA 301 0x1016, counted in SYNC periods: the time
+  // base's clock): a joint whose controller's heartbeat was heard and has then been silent for
+  // more than `periods` SYNC periods is lost (JointView::lost, first_lost()) until it is heard
+  // again. 0: off. Default 300 (0.3 s at 1 kHz, three of the joints' default 100 ms periods).
+  void set_joint_heartbeat_timeout(uint32_t periods) { joint_hb_timeout_ = periods; }
+  const JointView* first_lost() const;
   bool streaming() const { return stream_.active; }
   uint8_t stream_start() const { return stream_start_; }  // SYNC counter of knot 0
   // SYNCs from the stream's knot 0 to its last knot.
@@ -169,6 +180,7 @@ class SupervisorCore {
   std::vector<JointView> views_;
   std::deque<dp::Frame> queue_;
   uint16_t hb_period_ = 100;
+  uint32_t joint_hb_timeout_ = 300;
   uint64_t syncs_ = 0;
   uint8_t sync_ = 0;
   uint8_t setpoint_id_ = 0;
@@ -182,12 +194,15 @@ class SupervisorCore {
 };
 
 // "joint 1: Operation enabled, PP, target reached, q = 0.300138 rad, e = -0.000012 rad,
-// statusword 0x1637", and the cause of the last EMCY while its error stands (emcy_cause).
+// statusword 0x1637", and the cause of the last EMCY while its error stands (emcy_cause); a
+// lost joint adds ", lost: no heartbeat for N SYNC periods" (its status is the last it sent).
 std::string describe(const JointView& v);
 // ", EMCY 0x8611 following_error": the error code, the fault kind the joint controller puts in
 // manufacturer byte 3 (its name in the firmware's fault table) and any detail in bytes 4..5
 // (the drive's 0x603F for drive_fault). Empty for code 0x0000 (the error was reset).
 std::string emcy_cause(const dp::emcy::Emergency& e);
 const char* state_name(dp::cia402::State s);
+// "Initialising" (a boot-up), "Stopped", "Operational", "Pre-operational" (CiA 301).
+const char* nmt_state_name(dp::nmt::NodeState s);
 
 }  // namespace dservo::supervisor
