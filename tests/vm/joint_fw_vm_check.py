@@ -129,12 +129,13 @@ def check_common(c, frames, errors, summary, drive, joint, realtime):
     rej = summary["frames_rejected"]
     if realtime:
         # A TPDO1 the firmware reads only after a later SYNC (its process not scheduled in
-        # time) is refused by the cycle binding (protocol e2e.hpp, counted, never acted on):
-        # 1..7 cycles late as late, 8..14 as a wrong sequence; one exactly 15 cycles late
-        # carries the counter of the cycle it is read in (the binding's aliasing horizon), and
-        # that cycle's own frame then counts as repeated. All three are timing (a CI run: 23
-        # late, 7 wrong sequence, 1 repeated, with 590 overruns of the drive's timer). Nothing
-        # else may be refused.
+        # time) is judged by the cycle binding (protocol e2e.hpp): 1..7 cycles late it is
+        # refused as late, 8..14 as a wrong sequence (counted, never acted on). One exactly 15
+        # cycles late carries the counter of the cycle it is read in (the binding's aliasing
+        # horizon: the 4-bit counter cannot tell) and is taken for that cycle's frame, whose
+        # own frame then counts as repeated. All three come from the guest's timing (a CI run:
+        # 23 late, 7 wrong sequence, 1 repeated, with 590 overruns of the drive's timer).
+        # Nothing else may be refused.
         timing = rej.get("late", 0) + rej.get("wrong_sequence", 0) + rej.get("repeated", 0)
         c.expect(rej["total"] == timing, f"firmware rejected frames other than late ones: {rej}")
     else:
