@@ -515,7 +515,7 @@ int sdo_cmd(const Common& o, const SdoOptions& so) {
     const std::string name = entry != nullptr ? fmt::format(" ({})", entry->name) : "";
     if (!answered) {
       if (s->timed_out()) std::fprintf(stderr, "dservo sdo: joint %d: no answer to 0x%04X:%u within %g s\n", joint, index, sub, o.timeout_s);
-      return 1;
+      return s->lost() ? 3 : 1;
     }
     const dp::sdo::Message& a = core.joints()[k].last_sdo;
     if (a.kind == dp::sdo::Kind::kAbort) {
