@@ -10,11 +10,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <string>
 #include <vector>
 
 #include "dservo/joint/command_port.hpp"
 #include "dservo/joint/control_step.hpp"
 #include "dservo/protocol/cyclic.hpp"
+#include "dservo/protocol/emcy.hpp"
 #include "dservo/trajectory/trajectory.hpp"
 #include "textbook_joint.hpp"
 
@@ -516,4 +519,69 @@ TEST(CommandPort, CorruptedCommandIsCountedAndIgnored) {
 }
 
 }  // namespace
+// The controller's events for the system bus (events_on_system_bus): in the own slot after
+// TPDO1, one per slot in TPDO2's place, EMCY before heartbeat and oldest first; a newer
+// heartbeat replaces a waiting one, a fifth EMCY pushes out the oldest; with the events off
+// nothing is queued.
+TEST(CommandPort, EventsGoOutOnePerOwnSlotEmcyFirstAndTheQueueKeepsTheNewest) {
+  for (const bool on : {true, false}) {
+    SCOPED_TRACE(on ? "events on" : "events off");
+    CommandPortConfig c;
+    c.node_id = 0x41;
+    c.slot_start = 0x41;
+    c.slot_period = 1;
+    c.events_on_system_bus = on;
+    CommandPort port;
+    port.configure(c);
+    const auto heartbeat = [](dp::nmt::NodeState st) {
+      dp::Frame f;
+      EXPECT_TRUE(dp::nmt::encode_heartbeat(0x41, st, f));
+      return f;
+    };
+    const auto emcy = [](uint16_t code) {
+      dp::emcy::Emergency e;
+      e.error_code = code;
+      dp::Frame f;
+      EXPECT_TRUE(dp::emcy::encode_emcy(0x41, e, f));
+      return f;
+    };
+    port.queue_event(heartbeat(dp::nmt::NodeState::kPreOperational));
+    port.queue_event(heartbeat(dp::nmt::NodeState::kOperational));  // replaces the waiting one
+    for (int code : {0x1001, 0x1002, 0x1003, 0x1004}) port.queue_event(emcy(static_cast<uint16_t>(code)));  // 0x1001 pushed out
+    std::vector<dp::Frame> second;  // the frame after TPDO1 in each slot
+    uint8_t sync = 0;
+    for (uint32_t cycle = 1; cycle <= 6; ++cycle) {
+      sync = dp::system::sync_add(sync, 1, 240);
+      PortOutputs out;
+      port.at_sync(cycle, sync, JointSituation{}, out);
+      ASSERT_EQ(out.count, 2u) << "cycle " << cycle;
+      EXPECT_EQ(out.frames[0].id, dp::system::system_cob_id(dp::system::kCobStatus, 0x41));
+      second.push_back(out.frames[1]);
+    }
+    std::vector<std::string> got;
+    for (const dp::Frame& f : second) {
+      dp::nmt::Heartbeat h;
+      uint8_t node = 0;
+      dp::emcy::Emergency e;
+      char buf[32];
+      if (dp::nmt::decode_heartbeat(f, h)) {
+        std::snprintf(buf, sizeof buf, "hb %02X", static_cast<unsigned>(h.state));
+      } else if (dp::emcy::decode_emcy(f, node, e)) {
+        std::snprintf(buf, sizeof buf, "emcy %04X", static_cast<unsigned>(e.error_code));
+      } else if (f.id == dp::system::system_cob_id(dp::system::kCobPosition, 0x41)) {
+        std::snprintf(buf, sizeof buf, "tpdo2");
+      } else {
+        std::snprintf(buf, sizeof buf, "other %03X", static_cast<unsigned>(f.id));
+      }
+      got.emplace_back(buf);
+    }
+    const std::vector<std::string> expected =
+        on ? std::vector<std::string>{"emcy 1002", "emcy 1003", "emcy 1004", "hb 05", "tpdo2", "tpdo2"}
+           : std::vector<std::string>{"tpdo2", "tpdo2", "tpdo2", "tpdo2", "tpdo2", "tpdo2"};
+    EXPECT_EQ(got, expected);
+    EXPECT_EQ(port.counters().events_sent, on ? 4u : 0u);
+    EXPECT_EQ(port.counters().events_dropped, on ? 1u : 0u);
+  }
+}
+
 }  // namespace dservo::joint
