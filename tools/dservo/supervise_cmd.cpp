@@ -79,7 +79,6 @@ class Session {
   // A joint was lost (its heartbeat silent beyond the timeout): run_until stopped on it and said
   // so; the command's own "within the timeout" message would be wrong then.
   bool lost() const { return lost_; }
-  bool timed_out() const { return !lost_; }
   // Runs until `done` says so (true), a joint is lost (false, said on stderr) or the deadline
   // passes (false).
   template <class Done>
@@ -219,7 +218,7 @@ int move_cmd(const Common& o, const std::vector<double>& to, double duration_s) 
   if (!core.all_in(c402::State::kOperationEnabled)) {
     core.enable(1);
     if (!s->run_until([&] { return core.queue_empty() && core.all_in(c402::State::kOperationEnabled); })) {
-      if (s->timed_out()) std::fprintf(stderr, "dservo move: the joints did not reach Operation enabled within %g s\n", o.timeout_s);
+      if (!s->lost()) std::fprintf(stderr, "dservo move: the joints did not reach Operation enabled within %g s\n", o.timeout_s);
       print_status(core);
       return 3;
     }
@@ -245,7 +244,7 @@ int move_cmd(const Common& o, const std::vector<double>& to, double duration_s) 
     if (trouble(v)) return 3;
   }
   if (!ok) {
-    if (s->timed_out()) std::fprintf(stderr, "dservo move: not every joint reported target reached within %g s\n", o.timeout_s);
+    if (!s->lost()) std::fprintf(stderr, "dservo move: not every joint reported target reached within %g s\n", o.timeout_s);
     return 3;
   }
   return 0;
@@ -259,7 +258,7 @@ int stop_cmd(const Common& o) {
   const bool ok = s->run_until([&] { return core.queue_empty() && core.all_in(c402::State::kQuickStopActive); });
   print_status(core);
   if (!ok) {
-    if (s->timed_out()) std::fprintf(stderr, "dservo stop: not every joint reached Quick stop active within %g s\n", o.timeout_s);
+    if (!s->lost()) std::fprintf(stderr, "dservo stop: not every joint reached Quick stop active within %g s\n", o.timeout_s);
     return 3;
   }
   return 0;
@@ -271,7 +270,7 @@ bool ensure_enabled(Session& s, const Common& o, const char* cmd, int8_t mode) {
   if (core.all_in(c402::State::kOperationEnabled)) return true;
   core.enable(mode);
   if (s.run_until([&] { return core.queue_empty() && core.all_in(c402::State::kOperationEnabled); })) return true;
-  if (s.timed_out()) std::fprintf(stderr, "dservo %s: the joints did not reach Operation enabled within %g s\n", cmd, o.timeout_s);
+  if (!s.lost()) std::fprintf(stderr, "dservo %s: the joints did not reach Operation enabled within %g s\n", cmd, o.timeout_s);
   print_status(core);
   return false;
 }
@@ -376,7 +375,7 @@ int stream_cmd(const Common& o, const StreamOptions& so) {
     if (trouble(v)) return 3;
   }
   if (!ok) {
-    if (s->timed_out()) std::fprintf(stderr, "dservo stream: not every joint was at rest after the stream within %g s\n", o.timeout_s);
+    if (!s->lost()) std::fprintf(stderr, "dservo stream: not every joint was at rest after the stream within %g s\n", o.timeout_s);
     return 3;
   }
   return 0;
@@ -395,7 +394,7 @@ int halt_cmd(const Common& o, bool release) {
   });
   print_status(core);
   if (!ok) {
-    if (s->timed_out()) std::fprintf(stderr, "dservo halt: not every joint came to rest within %g s\n", o.timeout_s);
+    if (!s->lost()) std::fprintf(stderr, "dservo halt: not every joint came to rest within %g s\n", o.timeout_s);
     return 3;
   }
   return 0;
@@ -425,7 +424,7 @@ int reset_cmd(const Common& o) {
   const bool ok = s->run_until([&] { return core.queue_empty() && core.syncs() > queued_at + 30 && no_fault(); });
   print_status(core);
   if (!ok) {
-    if (s->timed_out()) std::fprintf(stderr, "dservo reset: a joint is still in Fault after %g s (is its cause gone?)\n", o.timeout_s);
+    if (!s->lost()) std::fprintf(stderr, "dservo reset: a joint is still in Fault after %g s (is its cause gone?)\n", o.timeout_s);
     return 3;
   }
   return 0;
@@ -514,7 +513,7 @@ int sdo_cmd(const Common& o, const SdoOptions& so) {
     const bool answered = s->run_until([&] { return core.joints()[k].sdo_answers > before[k]; });
     const std::string name = entry != nullptr ? fmt::format(" ({})", entry->name) : "";
     if (!answered) {
-      if (s->timed_out()) std::fprintf(stderr, "dservo sdo: joint %d: no answer to 0x%04X:%u within %g s\n", joint, index, sub, o.timeout_s);
+      if (!s->lost()) std::fprintf(stderr, "dservo sdo: joint %d: no answer to 0x%04X:%u within %g s\n", joint, index, sub, o.timeout_s);
       return s->lost() ? 3 : 1;
     }
     const dp::sdo::Message& a = core.joints()[k].last_sdo;

@@ -81,13 +81,15 @@ void SupervisorCore::receive(const dp::Frame& f) {
       }
       return;
     }
-    dp::nmt::Heartbeat h;
-    if (dp::nmt::decode_heartbeat(f, h) && h.node_id == n.id) {
-      ++v.heartbeats;
-      v.nmt_state = h.state;
-      v.heartbeat_cycle = cycle_;
-      v.silent_periods = 0;
-      v.lost = false;
+    if (f.id == dp::cob_id(dp::FunctionCode::kHeartbeat, n.id)) {
+      dp::nmt::Heartbeat h;
+      if (dp::nmt::decode_heartbeat(f, h)) {
+        ++v.heartbeats;
+        v.nmt_state = h.state;
+        v.heartbeat_cycle = cycle_;
+        v.silent_periods = 0;
+        v.lost = false;
+      }
       return;
     }
     if (f.id == dp::cob_id(dp::FunctionCode::kEmcy, n.id)) {
