@@ -118,8 +118,9 @@ class JointFwProcesses : public ::testing::Test {
   // The commanded joint 1 on this bus reports (dservo status --json) a position within 1 mrad
   // of `q_rad`, read up to 20 times 50 ms apart: on a loaded machine a joint holding there can
   // be pushed out of that window for a few cycles by missed deadlines (its drive keeps the last
-  // voltage), and the loop brings it back. Every read that is not is printed.
-  void expect_joint_reports(double q_rad) {
+  // voltage), and the loop brings it back. Every read that is not is printed. `last`, when
+  // given, gets the last status read.
+  void expect_joint_reports(double q_rad, nlohmann::json* last = nullptr) {
     double q = 1e9;
     for (int read = 0; read < 20; ++read) {
       const auto js = dservo::test::run_command_split(std::string(DSERVO_EXE) + " status --bus " + bus() +
@@ -127,6 +128,7 @@ class JointFwProcesses : public ::testing::Test {
       ASSERT_EQ(js.status, 0) << js.err;
       const nlohmann::json j = nlohmann::json::parse(js.out, nullptr, false);
       ASSERT_TRUE(j.is_array()) << js.out;
+      if (last != nullptr) *last = j;
       q = j[0]["q_rad"].get<double>();
       if (std::fabs(q - q_rad) <= 1e-3) return;
       std::printf("status read %d: q = %.6f rad, not yet within 1 mrad of %.6f\n", read + 1, q, q_rad);
@@ -567,11 +569,8 @@ TEST_F(JointFwProcesses, TerminalStreamFollowsAFileAndTheJointMovesInPpAfterIt) 
   EXPECT_NE(st.out.find("stream: 151 knots per joint every 4 ms"), std::string::npos) << st.out;
   // The joint holds the stream's last knot, 0.5 rad: within the 1 mrad position window of it
   // (a single read once found it 1.1 mrad past, in a CI run with 46 missed deadlines).
-  ASSERT_NO_FATAL_FAILURE(expect_joint_reports(0.5));
-  const auto js = dservo::test::run_command_split(dservo + "status" + on + " --json");
-  ASSERT_EQ(js.status, 0) << js.err;
-  const nlohmann::json j = nlohmann::json::parse(js.out, nullptr, false);
-  ASSERT_TRUE(j.is_array()) << js.out;
+  nlohmann::json j;
+  ASSERT_NO_FATAL_FAILURE(expect_joint_reports(0.5, &j));
   EXPECT_EQ(j[0]["state"], "Operation enabled");
   EXPECT_EQ(j[0]["mode"], 8);  // CSP
   EXPECT_FALSE(j[0]["link_stop"].get<bool>());
